@@ -1,0 +1,6 @@
+"""Shared test set-up: every test process gets its own ROS domain and localhost discovery."""
+import os
+
+os.environ.setdefault("ROS_PYTHON_CHECK_FIELDS", "1")
+os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 100 + 1))

@@ -1,0 +1,202 @@
+"""csad_model: properties from Section 2.1, hand-worked values, steady states, refusals."""
+import math
+import warnings
+
+import numpy as np
+import pytest
+import yaml
+
+import csad_model
+from csad_model import ModelError, ModelWarning
+
+SETS = ["lab2", "lab2_table44", "lab1", "towing"]
+
+
+def _load(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        return csad_model.load(name)
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_mass_matrix_symmetric_positive_definite(name):
+    M = _load(name).M
+    assert np.allclose(M, M.T, atol=0.0)
+    assert np.linalg.eigvalsh(M).min() > 0.0
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_coriolis_skew_symmetric_for_random_nu(name):
+    model = _load(name)
+    rng = np.random.default_rng(1)
+    for nu in rng.normal(scale=[0.3, 0.1, 0.1], size=(200, 3)):
+        C = model.C(nu)
+        assert np.allclose(C, -C.T, atol=1e-12)
+        # a skew C does no work: nu^T C(nu) nu = 0
+        assert abs(nu @ C @ nu) < 1e-12
+
+
+def test_lab2_mass_matrix_by_hand():
+    M = csad_model.load("lab2").M
+    m, xg = 127.92, 0.0375
+    y_rd_sym = 0.5 * (-0.525 + -0.157)
+    assert M[0, 0] == pytest.approx(m + 10.0)
+    assert M[1, 1] == pytest.approx(m + 105.0)
+    assert M[1, 2] == pytest.approx(m * xg - y_rd_sym)
+    assert M[2, 2] == pytest.approx(61.967 + 3.4950)
+
+
+def test_nu_dot_pure_surge_by_hand():
+    model = csad_model.load("lab2")
+    # u = 0.1 m/s, 1 N surge: d11 = -X_u - X_uuu u^2 = 5.1 + 18.6312 * 0.01
+    d11 = 5.1 + 18.6312 * 0.01
+    expected_u_dot = (1.0 - d11 * 0.1) / 137.92
+    got = model.nu_dot([0.1, 0.0, 0.0], [1.0, 0.0, 0.0])
+    assert got[0] == pytest.approx(expected_u_dot, rel=1e-12)
+    assert got[1] == pytest.approx(0.0, abs=1e-15)
+    assert got[2] == pytest.approx(0.0, abs=1e-15)
+
+
+def test_nu_dot_pure_sway_by_hand():
+    model = csad_model.load("lab2")
+    v = 0.1
+    d22 = 10.16 + 0.8647 * v + 665.1745 * v * v      # -Y_v - Y_vv|v| - Y_vvv v^2
+    d32 = 0.2388 * v                                 # -N_vv |v|
+    fy, fn = -d22 * v, -d32 * v                      # C(nu) nu = 0 when u = r = 0
+    m22, m23, m33 = 127.92 + 105.0, 127.92 * 0.0375 + 0.341, 61.967 + 3.495
+    det = m22 * m33 - m23 * m23
+    expected = [0.0, (m33 * fy - m23 * fn) / det, (-m23 * fy + m22 * fn) / det]
+    got = model.nu_dot([0.0, v, 0.0], [0.0, 0.0, 0.0])
+    assert np.allclose(got, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_nu_dot_uncertainty_factors_eq_3_1():
+    model = csad_model.load("lab2")
+    nu, tau, w = np.array([0.2, -0.05, 0.03]), np.array([1.0, -0.5, 0.2]), np.array([0.1, 0.2, -0.1])
+    delta, sigma, rho = 1.5, 2.0, 0.8
+    expected = np.linalg.solve(delta * model.M,
+                               rho * tau + w - delta * model.C(nu) @ nu - sigma * model.D(nu) @ nu)
+    got = model.nu_dot(nu, tau, delta=delta, sigma=sigma, rho=rho, w_body=w)
+    assert np.allclose(got, expected, rtol=1e-12, atol=1e-15)
+
+
+def test_damping_matrix_entries_follow_appendix_a3():
+    model = csad_model.load("lab2")
+    u, v, r = 0.2, -0.1, 0.05
+    D = model.D([u, v, r])
+    d23 = 6.25 + 3.65 * abs(r) + 0.845 * abs(v) - 10.0 * u     # Yur = -X_ud = 10
+    d32 = 0.2388 * abs(v) - 0.08 * abs(r) - 95.0 * u           # Nuv = -(Y_vd - X_ud) = 95
+    d33 = 14.55 + 9.9597 * abs(r) - 0.08 * abs(v) + 0.3101 * r * r - 0.341 * u   # Nur = -Y_rd(sym)
+    assert D[1, 2] == pytest.approx(d23)
+    assert D[2, 1] == pytest.approx(d32)
+    assert D[2, 2] == pytest.approx(d33)
+
+
+def test_rot_and_ssa():
+    R = csad_model.rot(0.3)
+    assert np.allclose(R.T @ R, np.eye(3))
+    assert np.allclose(R @ [1.0, 0.0, 0.0], [math.cos(0.3), math.sin(0.3), 0.0])
+    assert csad_model.ssa(math.pi) == pytest.approx(-math.pi)
+    assert csad_model.ssa(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert np.allclose(csad_model.ssa(np.array([0.1, 2 * math.pi + 0.1, -7.0])),
+                       [0.1, 0.1, -7.0 + 2 * math.pi])
+
+
+# Constant thrusts that hold lab2 at the measured top speeds of Section 4.3.2 (documented in the
+# README): surge 3.436 N; sway 1.979 N with 0.0028 N m yaw; yaw 1.728 N m with 0.734 N sway.
+TOP_SPEED_THRUSTS = [
+    ((3.436, 0.0, 0.0), 0, 0.4142),
+    ((0.0, 1.979, 0.0028), 1, 0.109),
+    ((-0.0626, 0.734, 1.728), 2, math.radians(6.327)),
+]
+
+
+@pytest.mark.parametrize("tau, dof, top", TOP_SPEED_THRUSTS)
+def test_lab2_top_speeds_under_constant_thrust(tau, dof, top):
+    model = csad_model.load("lab2")
+    eta, nu = np.zeros(3), np.zeros(3)
+    for _ in range(12000):                      # 120 s at 100 Hz, RK4
+        eta, nu = csad_model.step(model, eta, nu, tau, 0.01)
+    assert nu[dof] == pytest.approx(top, rel=0.005)
+    others = [abs(nu[i]) for i in range(3) if i != dof]
+    assert max(others) < 0.05 * top
+
+
+def test_rk4_is_fourth_order():
+    model = csad_model.load("lab2")
+    eta0, nu0, tau = np.zeros(3), np.array([0.3, 0.05, 0.05]), (2.0, 1.0, 0.5)
+
+    def run(dt):
+        eta, nu = eta0, nu0
+        for _ in range(int(round(2.0 / dt))):
+            eta, nu = csad_model.step(model, eta, nu, tau, dt)
+        return np.concatenate([eta, nu])
+
+    ref = run(0.001)
+    e1 = np.abs(run(0.04) - ref).max()
+    e2 = np.abs(run(0.02) - ref).max()
+    assert 10.0 < e1 / e2 < 24.0          # ~16 for a 4th-order method
+
+
+def test_unknown_set_is_refused_with_the_names_known():
+    with pytest.raises(ModelError, match=r"unknown parameter set 'lab9'.*lab2"):
+        csad_model.load("lab9")
+
+
+def _write(tmp_path, data, name="custom"):
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def _lab2_data():
+    return yaml.safe_load(open(csad_model.config_dirs()[-1] / "lab2.yaml"))
+
+
+def test_missing_coefficient_is_named(tmp_path):
+    data = _lab2_data()
+    del data["N_rrr"]
+    with pytest.raises(ModelError, match="missing coefficient.*N_rrr"):
+        csad_model.load(path=_write(tmp_path, data))
+
+
+def test_asymmetric_mass_refused_unless_symmetrized(tmp_path):
+    data = _lab2_data()
+    data["symmetrize_added_mass"] = False
+    with pytest.raises(ModelError, match="not symmetric"):
+        csad_model.load(path=_write(tmp_path, data))
+
+
+def test_indefinite_mass_refused(tmp_path):
+    data = _lab2_data()
+    data["N_rd"] = 100.0        # "removed" inertia: I_z - N_rd < 0
+    with pytest.raises(ModelError, match="not positive definite"):
+        csad_model.load(path=_write(tmp_path, data))
+
+
+def test_non_numeric_coefficient_refused(tmp_path):
+    data = _lab2_data()
+    data["X_u"] = "fast"
+    with pytest.raises(ModelError, match="X_u must be a finite number"):
+        csad_model.load(path=_write(tmp_path, data))
+
+
+def test_negative_damping_in_envelope_warns_where(tmp_path):
+    data = _lab2_data()
+    data["Y_v"] = 5.0           # sway damping that pushes
+    with pytest.warns(ModelWarning, match=r"not dissipative.*worst at u="):
+        csad_model.load(path=_write(tmp_path, data))
+
+
+def test_lab2_loads_without_warning():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ModelWarning)
+        csad_model.load("lab2")
+        csad_model.load("lab1")
+
+
+def test_loading_overrides_for_todays_ship():
+    model = csad_model.load("lab2", m=140.0, x_g=0.05)
+    assert model.M[0, 0] == pytest.approx(150.0)
+    with pytest.raises(ModelError, match="unknown model coefficient"):
+        csad_model.load("lab2", mass=140.0)
