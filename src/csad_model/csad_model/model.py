@@ -167,6 +167,21 @@ class VesselModel:
         return d11, d22, d23, d32, d33
 
     # ---------------------------------------------------------------- hot path (floats)
+    def m_entries(self):
+        """(m11, m22, m23, m32, m33) of M (the other entries are zero)."""
+        M = self.M
+        return float(M[0, 0]), float(M[1, 1]), float(M[1, 2]), float(M[2, 1]), float(M[2, 2])
+
+    def cd_entries(self, u: float, v: float, r: float):
+        """(c13, c23, d11, d22, d23, d32, d33): the non-zero entries of C(nu) and D(nu).
+
+        C(nu) = [[0, 0, c13], [0, 0, c23], [-c13, -c23, 0]].
+        """
+        p = self.params
+        c13 = -p.m * (p.x_g * r + v) + (p.Y_vd * v + self._y_rd * r)
+        c23 = p.m * u - p.X_ud * u
+        return (c13, c23) + self._d_entries(u, v, r)
+
     def coriolis_damping_xyz(self, u: float, v: float, r: float):
         """C(nu) nu + D(nu) nu as three floats (the known forces of eq. 2.2)."""
         p = self.params

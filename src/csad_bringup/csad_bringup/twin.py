@@ -1,0 +1,234 @@
+"""The offline twin: the lockstep graph's pipeline, the same cores in the same order, in one
+Python loop without DDS.
+
+Per sample k at t_k = k / rate (exactly what the lockstep DDS run does, message for message):
+
+1. the plant emits the measurement at t_k (or nothing, in a drop-out);
+2. the estimator answers it (or its watchdog dead-reckons in silence);
+3. guidance answers the estimate with the target;
+4. the controller answers estimate + target with the applied force;
+5. the plant takes the force and integrates to t_{k+1}; metrics add the interval.
+
+Headings pass through the quaternion round trip of the messages, so with the same seed the twin
+and the DDS run compute the same numbers.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from csad_control.core import Controller, ControllerError, Target
+from csad_estimator.core import make_estimator
+from csad_guidance.core import Guidance
+from csad_metrics.core import Metrics
+from csad_model.frames import roundtrip
+from csad_plant.core import Plant
+
+from .profiles import Profile, load_profile
+
+LOG_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "x_hat", "y_hat", "psi_hat", "u_hat",
+               "v_hat", "r_hat", "x_t", "y_t", "psi_t", "x_ref", "y_ref", "psi_ref",
+               "tau_x", "tau_y", "tau_n", "taud_x", "taud_y", "taud_n", "leg", "e", "mode")
+MODE_CODES = {"normal": 0, "frozen": 1, "dead_reckoning": 2, "recovering": 3, "lost": 4,
+              "init": 5, "measured": 6, "truth": 7}
+
+
+@dataclass
+class RunResult:
+    profile: str
+    law: str
+    handling: str
+    seed: int
+    completed: bool
+    sim_time_s: float
+    wall_time_s: float
+    metrics: dict                       # against the target (the headline), estimated pose
+    metrics_truth: dict                 # against the target, true pose
+    metrics_reference: dict | None      # against the governed reference (with CG)
+    leg_switch_steps: list
+    log: np.ndarray = field(repr=False)
+    faults: list = field(default_factory=list, repr=False)
+    estimator: dict = field(default_factory=dict, repr=False)
+    controller: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def rtf(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    def headline(self) -> dict:
+        t = self.metrics["total"]
+        return {"iae": t["iae"], "iaew": t["iaew"], "iadc": t["iadc"]}
+
+
+def _rt(eta):
+    return (eta[0], eta[1], roundtrip(eta[2]))
+
+
+def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: str | None = None,
+        seed: int | None = None, max_time_s: float | None = None, log: bool = True,
+        progress=None, hooks=None) -> RunResult:
+    """Run the full 4-corner test offline and return its metrics and log.
+
+    ``hooks`` maps a sample index to a callable ``f(k, parts)`` run before that sample (for
+    tests: switch laws, kill the estimator, ...). ``progress(t_s, leg)`` is called each second.
+    """
+    overrides = {}
+    if law is not None or handling is not None:
+        overrides["controller"] = {k: v for k, v in (("law", law), ("handling", handling))
+                                   if v is not None}
+    if seed is not None:
+        overrides["plant"] = {"seed": int(seed)}
+    prof = profile if isinstance(profile, Profile) else load_profile(profile, **overrides)
+    if isinstance(profile, Profile) and overrides:
+        prof = load_profile(str(profile.path), **overrides)
+    plant = Plant(prof.plant)
+    est = make_estimator(prof.estimator)
+    ctl = Controller(prof.controller)
+    gd = Guidance(prof.guidance)
+    met, met_truth, met_ref = Metrics(), Metrics(), Metrics()
+    feedback = prof.pipeline.feedback
+    uses_cg = prof.controller.uses_cg
+    t_end = max_time_s if max_time_s is not None else prof.metrics.max_time_s
+    n_max = int(round(t_end * prof.plant.dynamics.rate_hz))
+    rows = [] if log else None
+    switches = []
+    faults = []
+    parts = {"plant": plant, "estimator": est, "controller": ctl, "guidance": gd}
+    estimator_alive = True
+    last_est = None
+    t0 = time.perf_counter()
+    next_progress = 1.0
+    completed = False
+    k = 0
+    for k in range(n_max):
+        if hooks and k in hooks:
+            res = hooks[k](k, parts)
+            if isinstance(res, dict):
+                estimator_alive = res.get("estimator_alive", estimator_alive)
+                if "estimator" in res:
+                    est = parts["estimator"] = res["estimator"]
+        t = plant.t
+        meas, started = plant.measure()
+        for f in started:
+            faults.append(f.as_dict())
+        truth_eta, truth_nu = plant.eta, plant.nu
+        # 1-2: measurement -> estimate
+        e_out = None
+        if feedback == "truth":
+            e_out = (_rt(truth_eta), tuple(truth_nu), "truth")
+        elif feedback == "measured":
+            if meas is not None:
+                nu_m = meas.nu_body if meas.nu_body is not None else tuple(truth_nu)
+                e_out = (_rt(meas.eta_ned), nu_m, "measured")
+        elif estimator_alive:
+            est.set_applied_force(ctl.tau_applied)
+            if meas is not None:
+                r = est.step(t, _rt(meas.eta_ned))
+            else:
+                r = est.tick(t)
+            if r is not None:
+                e_out = (_rt(r.eta_ned), r.nu_body, r.mode)
+        # 3-4: estimate -> target -> force
+        if e_out is not None:
+            eta_h, nu_h, mode = e_out
+            last_est = e_out
+            g = gd.step(t, eta_h)
+            if g.switched:
+                switches.append(k)
+            target = Target(_rt(g.eta), g.deta, g.ddeta)
+            if mode == "lost":
+                out = ctl.safe_step(t)
+            else:
+                try:
+                    out = ctl.step(t, eta_h, nu_h, target)
+                except ControllerError:
+                    out = ctl.safe_step(t)
+            plant.command(out.tau_applied, t)
+            tau = out.tau_applied
+            ref = out.reference if out.reference is not None else target.eta
+            leg = g.leg
+            met.update(t, eta_h, nu_h, target.eta, tau, leg)
+            met_truth.update(t, truth_eta, truth_nu, target.eta, tau, leg)
+            if uses_cg:
+                met_ref.update(t, eta_h, nu_h, ref, tau, leg)
+            if rows is not None:
+                rows.append((t, *truth_eta, *truth_nu, *eta_h, *nu_h, *target.eta, *ref, *tau,
+                             *out.tau_desired, leg, met.e, MODE_CODES.get(mode, -1)))
+            if g.done:
+                completed = True
+                plant.advance()
+                break
+        elif rows is not None and last_est is not None:
+            # no estimate this sample: the thrust is held
+            rows.append((t, *truth_eta, *truth_nu, *last_est[0], *last_est[1],
+                         *gd.goal(), *gd.goal(), *ctl.tau_applied, *ctl.tau_desired, gd.leg,
+                         met.e, -1))
+        plant.advance()
+        if progress is not None and plant.t >= next_progress:
+            next_progress += 1.0
+            progress(plant.t, gd.leg)
+    wall = time.perf_counter() - t0
+    arr = np.array(rows, dtype=float) if rows else np.zeros((0, len(LOG_COLUMNS)))
+    return RunResult(
+        profile=prof.name, law=ctl.config.law, handling=ctl.config.handling,
+        seed=prof.plant.seed, completed=completed, sim_time_s=plant.t, wall_time_s=wall,
+        metrics=met.summary(), metrics_truth=met_truth.summary(),
+        metrics_reference=met_ref.summary() if uses_cg else None,
+        leg_switch_steps=switches, log=arr, faults=faults,
+        estimator=est.diagnostics() if feedback == "estimator" else {},
+        controller=ctl.diagnostics())
+
+
+def format_table(results, *, reference=False) -> str:
+    """A markdown table of IAE / IAEW / IADC."""
+    head = "| controller | completed | time (s) | IAE | IAEW | IADC |"
+    if reference:
+        head += " IAE vs eta_i | IAEW vs eta_i |"
+    lines = [head, "|" + "---|" * (head.count("|") - 1)]
+    for r in results:
+        t = r.metrics["total"]
+        line = (f"| {r.law} {r.handling} | {'yes' if r.completed else 'no'} | "
+                f"{r.sim_time_s:.1f} | {t['iae']:.1f} | {t['iaew']:.1f} | {t['iadc']:.1f} |")
+        if reference:
+            if r.metrics_reference:
+                rt = r.metrics_reference["total"]
+                line += f" {rt['iae']:.1f} | {rt['iaew']:.1f} |"
+            else:
+                line += " - | - |"
+        lines.append(line)
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    """``ros2 run csad_bringup twin [--profile P] [--controller L] [--handling H] [--seed N]``"""
+    import argparse
+    import json
+    ap = argparse.ArgumentParser(prog="twin", description=main.__doc__)
+    ap.add_argument("--profile", default="lab2")
+    ap.add_argument("--controller", default=None)
+    ap.add_argument("--handling", default=None)
+    ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--max-time", type=float, default=None)
+    ap.add_argument("--json", action="store_true", help="print the summary as JSON")
+    args = ap.parse_args(argv)
+
+    def prog(t, leg):
+        if int(t) % 30 == 0:
+            print(f"  t = {t:6.0f} s  leg {leg + 1}", flush=True)
+    r = run(args.profile, law=args.controller, handling=args.handling, seed=args.seed,
+            max_time_s=args.max_time, progress=prog)
+    if args.json:
+        print(json.dumps({"metrics": r.metrics, "completed": r.completed,
+                          "leg_switch_steps": r.leg_switch_steps}, indent=2))
+    else:
+        print(format_table([r], reference=r.metrics_reference is not None))
+        print(f"simulated {r.sim_time_s:.1f} s in {r.wall_time_s:.2f} s "
+              f"(real-time factor {r.rtf:.0f}x)")
+    return 0 if r.completed else 3
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,120 @@
+"""Actuator handling: magnitude-rate saturation (eq. 2.34) and the command governor (2.26-2.33)."""
+from __future__ import annotations
+
+from csad_model import ssa
+
+
+def _clip(x, lim):
+    return min(max(x, -lim), lim)
+
+
+class MagnitudeRateSaturation:
+    """MRS model, eq. (2.34) / paper eq. (24), discretised at the tick:
+
+        d(delta) = sat_r(d(tau_c) + K (tau_c - delta)),   tau_mrs = sat_m(delta)
+
+    d(tau_c) by backward difference. The state delta may exceed the magnitude bound; the output
+    never does, and it never changes by more than sat_r * dt in a tick.
+    """
+
+    __slots__ = ("sat_m", "sat_r", "K", "delta", "_tau_c_prev")
+
+    def __init__(self, cfg):
+        self.sat_m = cfg.sat_m
+        self.sat_r = tuple(r * cfg.rate_factor for r in cfg.sat_r)
+        self.K = cfg.K
+        self.delta = (0.0, 0.0, 0.0)
+        self._tau_c_prev = None
+
+    def reset(self, tau_applied=(0.0, 0.0, 0.0), tau_c=None):
+        """Bumpless start: the state takes the force being applied."""
+        self.delta = tuple(float(x) for x in tau_applied)
+        self._tau_c_prev = None if tau_c is None else tuple(float(x) for x in tau_c)
+
+    @property
+    def output(self):
+        return tuple(_clip(self.delta[i], self.sat_m[i]) for i in range(3))
+
+    def step(self, dt_s, tau_c):
+        prev = self._tau_c_prev if self._tau_c_prev is not None else tau_c
+        self._tau_c_prev = tau_c
+        out = []
+        for i in range(3):
+            dtc = (tau_c[i] - prev[i]) / dt_s if dt_s > 0.0 else 0.0
+            rate = _clip(dtc + self.K[i] * (tau_c[i] - self.delta[i]), self.sat_r[i])
+            out.append(self.delta[i] + dt_s * rate)
+        self.delta = tuple(out)
+        return self.output
+
+
+class CommandGovernor:
+    """Governed reference eta_i, eqs. (2.26)-(2.33) in the ERRATA reading (z0 = eta_i - eta_t):
+
+        d(eta_i)  = d(eta_t) + K_a (eta - eta_i) - K_b (eta_i - eta_t)
+        dd(eta_i) = dd(eta_t) + K_a (d(eta) - d(eta_i)) - K_b (d(eta_i) - d(eta_t))
+
+    and the controller's alpha gets the extra term -R^T K_a z0 (``q`` of laws.kinematics),
+    which cancels the cross terms of V0 + V1. Heading differences are wrapped with ssa.
+    """
+
+    __slots__ = ("K_a", "K_b", "eta_i", "deta_i", "started")
+
+    def __init__(self, cfg):
+        self.K_a = cfg.K_a
+        self.K_b = cfg.K_b
+        self.eta_i = (0.0, 0.0, 0.0)
+        self.deta_i = (0.0, 0.0, 0.0)
+        self.started = False
+
+    def reset(self, eta_ned):
+        """Start the governed reference at the ship's pose (a bumpless start)."""
+        self.eta_i = tuple(float(x) for x in eta_ned)
+        self.deta_i = (0.0, 0.0, 0.0)
+        self.started = True
+
+    @staticmethod
+    def _diff(a, b):
+        return (a[0] - b[0], a[1] - b[1], ssa(a[2] - b[2]))
+
+    def rates(self, eta_ned, deta_ned, target):
+        """(d eta_i, dd eta_i, q = K_a z0, dq = K_a dz0) for the present state."""
+        eta_t, deta_t, ddeta_t = target
+        e_si = self._diff(eta_ned, self.eta_i)
+        z0 = self._diff(self.eta_i, eta_t)
+        ka, kb = self.K_a, self.K_b
+        d_i = tuple(deta_t[k] + ka[k] * e_si[k] - kb[k] * z0[k] for k in range(3))
+        dd_i = tuple(ddeta_t[k] + ka[k] * (deta_ned[k] - d_i[k]) - kb[k] * (d_i[k] - deta_t[k])
+                     for k in range(3))
+        dz0 = tuple(d_i[k] - deta_t[k] for k in range(3))
+        q = tuple(ka[k] * z0[k] for k in range(3))
+        dq = tuple(ka[k] * dz0[k] for k in range(3))
+        return d_i, dd_i, q, dq
+
+    def step(self, dt_s, d_i):
+        """Integrate eta_i over dt_s with the rate computed by :meth:`rates`."""
+        e = self.eta_i
+        self.eta_i = (e[0] + dt_s * d_i[0], e[1] + dt_s * d_i[1], ssa(e[2] + dt_s * d_i[2]))
+        self.deta_i = tuple(d_i)
+
+
+class StepLimiter:
+    """Bumpless transfer after a switch: the applied force moves towards the new law's force by
+    at most ``max_step`` per tick (per DOF) until it has caught up."""
+
+    __slots__ = ("active", "max_step")
+
+    def __init__(self):
+        self.active = False
+        self.max_step = (0.0, 0.0, 0.0)
+
+    def start(self, max_step):
+        self.active = True
+        self.max_step = tuple(max_step)
+
+    def apply(self, prev, new):
+        if not self.active:
+            return new
+        out = tuple(prev[i] + _clip(new[i] - prev[i], self.max_step[i]) for i in range(3))
+        if out == tuple(new):
+            self.active = False
+        return out

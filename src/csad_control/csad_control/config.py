@@ -1,0 +1,100 @@
+"""Controller configuration: gains of Tables 3.2, 4.1 and 4.6 as frozen dataclasses."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from csad_model.config import ConfigError, param
+
+LAWS = ("npnv", "nplv", "l1", "ii")
+HANDLINGS = ("none", "mrs", "cg", "mrs+cg")
+
+
+@dataclass(frozen=True)
+class NominalGains:
+    """Gains of the cascaded NP-NV / NP-LV law, eqs. (2.53)-(2.54) and paper (32), (35)."""
+
+    gamma1: tuple = param((0.08, 0.08, 0.0698), "Gamma_1 diagonal (1/s scaled by Delta)", lo=0.0)
+    gamma2: tuple = param((0.2, 0.2, 0.1745), "Gamma_2 = diag(gamma2) M (1/s)", lo=0.0)
+    delta_p: float = param(0.5, "Delta_p of K1, position (m)", lo=0.0, lo_open=True)
+    delta_psi: float = param(0.5, "Delta_psi of K1, heading (rad)", lo=0.0, lo_open=True)
+    delta_v: float = param(0.7, "Delta_v of K2, linear velocity (m/s)", lo=0.0, lo_open=True)
+    delta_r: float = param(1.0, "Delta_r of K2, yaw rate (rad/s)", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class L1Gains:
+    """State predictor and adaptation of the L1 law, eqs. (2.57)-(2.62) as corrected in ERRATA."""
+
+    l1: float = param((2 * math.pi) ** 2, "predictor gain L1 = l1 I (1/s)", lo=0.0, lo_open=True)
+    l2: float = param(14.4 * math.pi, "predictor gain L2 = l2 I (1/s); Table 4.6: 14.4 pi",
+                      lo=0.0, lo_open=True)
+    gamma_w: float = param((20 * math.pi) ** 2 / 4, "adaptation gain gamma_w", lo=0.0)
+    w_max: tuple = param((10.0, 10.0, 5.0), "bound of |w^| per DOF, NED (N, N, N m)", lo=0.0)
+
+
+@dataclass(frozen=True)
+class IIGains:
+    """Immersion and Invariance adaptation, eqs. (2.69)-(2.86) derived anew (see laws.py)."""
+
+    gamma_k: tuple = param((6.0, 3.0, 6.0, 6.0, 6.0, 3.0, 6.0, 6.0, 0.3, 0.3, 0.3),
+                           "Gamma_k diagonal (Table 3.2)", lo=0.0)
+    phi_max: tuple = param((50.0,) * 8 + (10.0, 10.0, 5.0),
+                           "bound of |phi^ + beta| per parameter", lo=0.0)
+
+
+@dataclass(frozen=True)
+class MRSConfig:
+    """Magnitude-rate saturation, eq. (2.34) / paper (24)."""
+
+    sat_m: tuple = param((2.0, 1.5, 1.0), "magnitude limits [X, Y, N] (N, N, N m)",
+                         lo=0.0, lo_open=True)
+    sat_r: tuple = param((1.9, 1.1, 0.8), "rate limits (N/s, N/s, N m/s)", lo=0.0, lo_open=True)
+    rate_factor: float = param(1.0, "factor on sat_r (Table 4.1 runs: 1.2, 1.5)", lo=0.0,
+                               lo_open=True)
+    K: tuple = param((4.0, 3.0, 2.0), "tracking gain K diagonal (1/s)", lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class CGConfig:
+    """Command governor, eqs. (2.26)-(2.33) in the reading of ERRATA."""
+
+    K_a: tuple = param((0.01, 0.01, 0.05), "K_a diagonal (1/s), Table 4.6 first row", lo=0.0)
+    K_b: tuple = param((0.05, 0.05, 0.01), "K_b diagonal (1/s), Table 4.6 second row",
+                       lo=0.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    """Everything the controller core needs; built from ROS parameters or a profile YAML."""
+
+    law: str = param("l1", "control law", choices=LAWS)
+    handling: str = param("mrs", "actuator handling", choices=HANDLINGS)
+    vessel: str = param("lab2", "vessel parameter set of the controller's model")
+    control_period_s: float = param(0.1, "law input/output period; output held between (s)",
+                                    lo=0.001, hi=1.0)
+    max_dt_s: float = param(0.5, "a gap between ticks longer than this resets the adaptive "
+                            "states (s)", lo=0.001, hi=10.0)
+    switch_step_fraction: float = param(0.02, "without MRS: largest step of the applied force "
+                                        "per tick after a switch, as a fraction of sat_m",
+                                        lo=0.0, lo_open=True, hi=1.0)
+    nominal: NominalGains = NominalGains()
+    l1: L1Gains = L1Gains()
+    ii: IIGains = IIGains()
+    mrs: MRSConfig = MRSConfig()
+    cg: CGConfig = CGConfig()
+
+    def validate(self):
+        if self.law not in LAWS:
+            raise ConfigError(f"unknown law '{self.law}'; expected one of {', '.join(LAWS)}")
+        if self.handling not in HANDLINGS:
+            raise ConfigError(f"unknown handling '{self.handling}'; expected one of "
+                              f"{', '.join(HANDLINGS)}")
+
+    @property
+    def uses_mrs(self) -> bool:
+        return self.handling in ("mrs", "mrs+cg")
+
+    @property
+    def uses_cg(self) -> bool:
+        return self.handling in ("cg", "mrs+cg")

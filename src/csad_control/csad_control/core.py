@@ -1,0 +1,274 @@
+"""The switchable controller core: law + actuator handling, one ``step`` per estimate.
+
+No rclpy: time comes in as an argument, state lives in the object, every field named. The node
+(``node.py``) only converts messages and calls :meth:`Controller.step`.
+
+Timing (Sections 2.3.1 and 4.1.3): the core is ticked at the estimate rate (100 Hz). Adaptive
+states (L1 predictor, I&I manifold), the command governor and the MRS model advance every tick
+with the force actually applied over the last interval; the law's input is sampled and its
+output recomputed every ``control_period_s`` (10 Hz) and held in between.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import csad_model
+from csad_model import ssa
+
+from .actuators import CommandGovernor, MagnitudeRateSaturation, StepLimiter
+from .config import HANDLINGS, LAWS, ControlConfig
+from .laws import IIAdaptation, L1Adaptation, kinematics, nominal_tau
+
+ZERO = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class Target:
+    """eta_t and its first two derivatives, NED (m, rad; per s; per s^2)."""
+
+    eta: tuple = ZERO
+    deta: tuple = ZERO
+    ddeta: tuple = ZERO
+
+
+@dataclass
+class ControlOutput:
+    tau_applied: tuple
+    tau_desired: tuple
+    reference: tuple | None          # eta_i when the governor is on
+    law_updated: bool
+    safe: bool = False               # ramping to zero (stale or lost estimate)
+    info: dict = field(default_factory=dict)
+
+
+class ControllerError(ValueError):
+    """A refused input or configuration (unknown law, non-finite state, time going back)."""
+
+
+def _finite(*vecs) -> bool:
+    return all(math.isfinite(x) for v in vecs for x in v)
+
+
+class Controller:
+    """NP-NV / NP-LV / L1 / I&I with none / MRS / CG / MRS+CG, switchable while running."""
+
+    def __init__(self, config: ControlConfig, model=None):
+        self.config = config
+        self.model = model if model is not None else csad_model.load(config.vessel)
+        self.me = self.model.m_entries()
+        self._build_parts(config)
+        self.t_prev: float | None = None
+        self.t_law: float | None = None
+        self.tau_c = ZERO
+        self.tau_applied = ZERO
+        self.tau_desired = ZERO
+        self.limiter = StepLimiter()
+        self.switches = 0
+        self.resets = 0
+        self._cg_rate = ZERO
+        self._safe = False
+
+    def _build_parts(self, cfg):
+        self.l1 = L1Adaptation(self.model, cfg.l1)
+        self.ii = IIAdaptation(self.model, cfg.ii)
+        self.mrs = MagnitudeRateSaturation(cfg.mrs)
+        self.cg = CommandGovernor(cfg.cg)
+
+    # ------------------------------------------------------------------ configuration
+    def reconfigure(self, config: ControlConfig, eta_ned=None, nu_body=None):
+        """Switch law, handling or gains while running, bumplessly.
+
+        Adaptive states of a newly selected law start from the current data (predictor on the
+        last measurement, w^ = 0, phi^ nominal); the MRS state starts from the force being
+        applied; without MRS the applied force then moves towards the new law's force by at most
+        ``switch_step_fraction * sat_m`` per tick.
+        """
+        if config.law not in LAWS:
+            raise ControllerError(f"unknown law '{config.law}'; expected one of {', '.join(LAWS)}")
+        if config.handling not in HANDLINGS:
+            raise ControllerError(f"unknown handling '{config.handling}'; expected one of "
+                                  f"{', '.join(HANDLINGS)}")
+        if config.vessel != self.config.vessel:
+            self.model = csad_model.load(config.vessel)
+            self.me = self.model.m_entries()
+        old = self.config
+        self.config = config
+        law_changed = config.law != old.law
+        self._build_parts_keep(old, config)
+        if law_changed or config.handling != old.handling:
+            self.switches += 1
+            if eta_ned is not None and nu_body is not None:
+                self._start_law(eta_ned, nu_body, law_changed, old)
+            self.t_law = None                     # recompute the law on the next tick
+            if not config.uses_mrs:
+                self.limiter.start(tuple(config.switch_step_fraction * m
+                                         for m in config.mrs.sat_m))
+
+    def _build_parts_keep(self, old, new):
+        """Rebuild parts whose gains changed, keeping states where it makes sense."""
+        if new.l1 != old.l1 or new.vessel != old.vessel:
+            st = (self.l1.eta_hat, self.l1.nu_hat, self.l1.w_hat)
+            self.l1 = L1Adaptation(self.model, new.l1)
+            self.l1.reset(st[0], st[1], st[2])
+        if new.ii != old.ii or new.vessel != old.vessel:
+            th = self.ii.phi_hat
+            self.ii = IIAdaptation(self.model, new.ii)
+            self.ii.reset(th)
+        if new.mrs != old.mrs or (new.uses_mrs and not old.uses_mrs):
+            self.mrs = MagnitudeRateSaturation(new.mrs)
+            self.mrs.reset(self.tau_applied, self.tau_c)
+        if new.cg != old.cg:
+            eta_i = self.cg.eta_i
+            started = self.cg.started
+            self.cg = CommandGovernor(new.cg)
+            self.cg.eta_i, self.cg.started = eta_i, started
+
+    def _start_law(self, eta_ned, nu_body, law_changed, old):
+        cfg = self.config
+        if law_changed and cfg.law == "l1":
+            self.l1.reset(eta_ned, nu_body)
+        if law_changed and cfg.law == "ii":
+            self.ii.reset()
+        if cfg.uses_cg and not old.uses_cg:
+            self.cg.reset(eta_ned)
+        if cfg.uses_mrs:
+            self.mrs.reset(self.tau_applied, self.tau_applied)
+
+    def reset(self, eta_ned=ZERO, nu_body=ZERO):
+        """Forget the run: adaptive states from the data, zero force."""
+        self._build_parts(self.config)
+        self.l1.reset(eta_ned, nu_body)
+        self.cg.reset(eta_ned)
+        self.mrs.reset(ZERO)
+        self.tau_c = self.tau_applied = self.tau_desired = ZERO
+        self.t_prev = self.t_law = None
+        self.limiter = StepLimiter()
+        self._safe = False
+        self.resets += 1
+
+    # ------------------------------------------------------------------ the tick
+    def step(self, t_s: float, eta_ned, nu_body, target: Target) -> ControlOutput:
+        """One tick at time ``t_s`` (s) with the estimated pose and velocity and the target."""
+        eta = (float(eta_ned[0]), float(eta_ned[1]), float(eta_ned[2]))
+        nu = (float(nu_body[0]), float(nu_body[1]), float(nu_body[2]))
+        if not _finite(eta, nu, target.eta, target.deta, target.ddeta) or not math.isfinite(t_s):
+            raise ControllerError("non-finite estimate or target refused")
+        cfg = self.config
+        if self.t_prev is None:
+            dt = 0.0
+            self.l1.reset(eta, nu, self.l1.w_hat)
+            if not self.cg.started:
+                self.cg.reset(eta)
+            self.mrs.reset(self.tau_applied, None)
+        else:
+            dt = t_s - self.t_prev
+            if dt <= 0.0:
+                raise ControllerError(f"time went back or stood still: t={t_s:.6f} s after "
+                                      f"{self.t_prev:.6f} s")
+            if dt > cfg.max_dt_s:
+                # A long gap: the predictor and governor integrate from the data again.
+                self.l1.reset(eta, nu, self.l1.w_hat)
+                self.cg.reset(eta)
+                self.resets += 1
+                dt = 0.0
+        if self._safe:
+            # Coming back from a safe stop: adaptive states from the data, bumpless.
+            self.l1.reset(eta, nu, (0.0, 0.0, 0.0))
+            self.cg.reset(eta)
+            self.mrs.reset(self.tau_applied, None)
+            self.t_law = None
+            self._safe = False
+            if not cfg.uses_mrs:
+                self.limiter.start(tuple(cfg.switch_step_fraction * m for m in cfg.mrs.sat_m))
+        self.t_prev = t_s
+        applied_before = self.tau_applied
+        psi = eta[2]
+        c, s = math.cos(psi), math.sin(psi)
+
+        # -- adaptation over the last interval, with the force actually applied
+        if dt > 0.0 and cfg.law == "l1":
+            self.l1.step(dt, eta, nu, applied_before)
+
+        # -- reference: target, or the governed reference
+        if cfg.uses_cg:
+            if dt > 0.0:
+                self.cg.step(dt, self._cg_rate)
+            deta = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
+            d_i, dd_i, q, dq = self.cg.rates(eta, deta, (target.eta, target.deta, target.ddeta))
+            self._cg_rate = d_i
+            ref, dref, ddref = self.cg.eta_i, d_i, dd_i
+        else:
+            ref, dref, ddref, q, dq = target.eta, target.deta, target.ddeta, ZERO, ZERO
+
+        due = self.t_law is None or (t_s - self.t_law) >= cfg.control_period_s - 1e-9
+        info = {}
+        if due or cfg.law == "ii":
+            z1, alpha, dalpha, _ = kinematics(eta, nu, ref, dref, ddref, cfg.nominal, q, dq)
+            z2 = (nu[0] - alpha[0], nu[1] - alpha[1], nu[2] - alpha[2])
+            if cfg.law == "ii" and dt > 0.0:
+                self.ii.step(dt, nu, psi, z2, dalpha, applied_before)
+            if due:
+                if cfg.law in ("npnv", "nplv"):
+                    tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
+                                         linear=cfg.law == "nplv")
+                elif cfg.law == "l1":
+                    tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
+                                         linear=False)
+                    wx, wy, wn = self.l1.w_hat
+                    tau = (tau[0] - (c * wx + s * wy), tau[1] - (-s * wx + c * wy), tau[2] - wn)
+                else:
+                    tau = self.ii.tau(nu, psi, z2, dalpha, cfg.nominal)
+                if not _finite(tau):
+                    raise ControllerError("the law produced a non-finite force; states reset")
+                self.tau_c = tau
+                self.t_law = t_s
+            info["z1"] = z1
+
+        # -- actuator handling
+        if cfg.uses_mrs:
+            applied = self.mrs.step(dt, self.tau_c) if dt > 0.0 else self.mrs.output
+        else:
+            applied = self.tau_c
+        applied = self.limiter.apply(applied_before, applied)
+        self.tau_applied = applied
+        self.tau_desired = self.tau_c
+        return ControlOutput(applied, self.tau_c, self.cg.eta_i if cfg.uses_cg else None,
+                             due, False, info)
+
+    def safe_step(self, t_s: float) -> ControlOutput:
+        """Ramp the applied force to zero (stale or lost estimate): at sat_r with MRS, else at
+        ``switch_step_fraction * sat_m`` per tick. Adaptive states are frozen."""
+        cfg = self.config
+        dt = 0.0 if self.t_prev is None else max(0.0, t_s - self.t_prev)
+        self.t_prev = t_s if self.t_prev is None else max(self.t_prev, t_s)
+        if cfg.uses_mrs:
+            steps = tuple(r * cfg.mrs.rate_factor * dt for r in cfg.mrs.sat_r)
+        else:
+            steps = tuple(cfg.switch_step_fraction * m for m in cfg.mrs.sat_m)
+        self.tau_applied = tuple(
+            math.copysign(max(0.0, abs(x) - steps[i]), x) for i, x in enumerate(self.tau_applied))
+        self.tau_c = ZERO
+        self._safe = True
+        return ControlOutput(self.tau_applied, ZERO, None, False, True, {})
+
+    # ------------------------------------------------------------------ health
+    def diagnostics(self) -> dict:
+        cfg = self.config
+        d = {"law": cfg.law, "handling": cfg.handling, "switches": self.switches,
+             "resets": self.resets, "safe_stop": self._safe}
+        if cfg.law == "l1":
+            d["w_hat_ned"] = self.l1.w_hat
+            d["w_hat_at_bound"] = self.l1.saturated
+        if cfg.law == "ii":
+            d["phi_hat"] = self.ii.phi_hat
+            d["theta_at_bound"] = self.ii.saturated
+        if cfg.uses_mrs:
+            d["mrs_delta"] = self.mrs.delta
+        if cfg.uses_cg:
+            d["eta_i"] = self.cg.eta_i
+        return d
+
+
+def heading_error(a: float, b: float) -> float:
+    return ssa(a - b)

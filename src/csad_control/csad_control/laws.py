@@ -1,0 +1,296 @@
+"""The control laws of Saeterdal (2018) on floats: NP-NV, NP-LV, L1 adaptive, I&I adaptive.
+
+Vectors are 3-tuples of floats (x, y, psi) in ``map_ned`` or (u, v, r) in ``base_link_frd``;
+a 3x3 problem costs far less in closed form than through numpy, and the campaigns run millions
+of steps. ``tests/control/reference.py`` re-implements every law with numpy matrices straight
+from the equations, and the tests hold the two together.
+"""
+from __future__ import annotations
+
+import math
+
+from csad_model import ssa
+
+Vec = tuple  # (float, float, float)
+
+
+def _mvec(me, y):
+    """M y with me = (m11, m22, m23, m32, m33)."""
+    m11, m22, m23, m32, m33 = me
+    return (m11 * y[0], m22 * y[1] + m23 * y[2], m32 * y[1] + m33 * y[2])
+
+
+def kinematics(eta_ned, nu_body, ref_ned, dref_ned, ddref_ned, gains, q_ned=(0.0, 0.0, 0.0),
+               dq_ned=(0.0, 0.0, 0.0)):
+    """Pose error z1, desired velocity alpha and its derivative alpha_dot.
+
+    z1 = R^T (eta - eta_ref), heading wrapped with ssa (eq. 2.35, ERRATA: the paper's (29)
+    prints R); alpha = R^T d(eta_ref) - K1(z1) z1 - R^T q (eq. 2.43 corrected, and eq. 2.33 in
+    the ERRATA reading with q = K_a z0 for the command governor; q = 0 without it);
+    alpha_dot = R^T dd(eta_ref) + S^T R^T d(eta_ref) - dK1 z1 - K1 dz1 - S^T R^T q - R^T dq,
+    with dz1 = S(r)^T z1 + nu - R^T d(eta_ref) and dK1 of paper eq. (33).
+
+    Returns (z1, alpha, alpha_dot, dz1), each a 3-tuple.
+    """
+    x, y, psi = eta_ned
+    u, v, r = nu_body
+    c, s = math.cos(psi), math.sin(psi)
+    ex, ey = x - ref_ned[0], y - ref_ned[1]
+    z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, ssa(psi - ref_ned[2])
+    vtx, vty = c * dref_ned[0] + s * dref_ned[1], -s * dref_ned[0] + c * dref_ned[1]
+    vtp = dref_ned[2]
+    atx, aty = c * ddref_ned[0] + s * ddref_ned[1], -s * ddref_ned[0] + c * ddref_ned[1]
+    atp = ddref_ned[2]
+    qx, qy, qp = c * q_ned[0] + s * q_ned[1], -s * q_ned[0] + c * q_ned[1], q_ned[2]
+    dqx, dqy, dqp = c * dq_ned[0] + s * dq_ned[1], -s * dq_ned[0] + c * dq_ned[1], dq_ned[2]
+    g1 = gains.gamma1
+    kp = 1.0 / math.sqrt(z1x * z1x + z1y * z1y + gains.delta_p * gains.delta_p)
+    kq = 1.0 / math.sqrt(z1p * z1p + gains.delta_psi * gains.delta_psi)
+    k1x, k1y, k1p = g1[0] * kp, g1[1] * kp, g1[2] * kq
+    ax, ay, ap = vtx - k1x * z1x - qx, vty - k1y * z1y - qy, vtp - k1p * z1p - qp
+    # dz1 = S(r)^T z1 + nu - R^T d(eta_ref); S(r)^T w = (r w_y, -r w_x, 0)
+    dz1x, dz1y, dz1p = r * z1y + u - vtx, -r * z1x + v - vty, r - vtp
+    dkp = -(z1x * dz1x + z1y * dz1y) * kp * kp * kp
+    dkq = -(z1p * dz1p) * kq * kq * kq
+    dax = atx + r * vty - g1[0] * dkp * z1x - k1x * dz1x - r * qy - dqx
+    day = aty - r * vtx - g1[1] * dkp * z1y - k1y * dz1y + r * qx - dqy
+    dap = atp - g1[2] * dkq * z1p - k1p * dz1p - dqp
+    return (z1x, z1y, z1p), (ax, ay, ap), (dax, day, dap), (dz1x, dz1y, dz1p)
+
+
+def velocity_feedback(me, z2, gains, linear: bool):
+    """K2(z2) z2 with K2 = Gamma_2 diag(k, k, k_r) (ERRATA reading of paper eq. 35), or the
+    linear Gamma_2 z2 of NP-LV (paper eq. 26). Gamma_2 = diag(gamma2) M."""
+    if linear:
+        w = z2
+    else:
+        k = 1.0 / math.sqrt(z2[0] * z2[0] + z2[1] * z2[1] + gains.delta_v * gains.delta_v)
+        kr = 1.0 / math.sqrt(z2[2] * z2[2] + gains.delta_r * gains.delta_r)
+        w = (k * z2[0], k * z2[1], kr * z2[2])
+    mw = _mvec(me, w)
+    g2 = gains.gamma2
+    return (g2[0] * mw[0], g2[1] * mw[1], g2[2] * mw[2])
+
+
+def nominal_tau(model, me, nu_body, alpha, dalpha, gains, linear: bool):
+    """tau = M alpha_dot + C(nu) alpha + D(nu) alpha - K2 z2, paper eq. (34) (NP-NV) or (26)
+    (NP-LV); eqs. (2.46), (2.51) print "(C - D)", a typo (ERRATA). Returns (tau, z2)."""
+    u, v, r = nu_body
+    c13, c23, d11, d22, d23, d32, d33 = model.cd_entries(u, v, r)
+    z2 = (u - alpha[0], v - alpha[1], r - alpha[2])
+    ma = _mvec(me, dalpha)
+    kz = velocity_feedback(me, z2, gains, linear)
+    tau = (ma[0] + c13 * alpha[2] + d11 * alpha[0] - kz[0],
+           ma[1] + c23 * alpha[2] + d22 * alpha[1] + d23 * alpha[2] - kz[1],
+           ma[2] - c13 * alpha[0] - c23 * alpha[1] + d32 * alpha[1] + d33 * alpha[2] - kz[2])
+    return tau, z2
+
+
+class L1Adaptation:
+    """State predictor and adaptation of the L1 law (eqs. 2.55-2.62, ERRATA signs).
+
+    d(eta^) = -L1 (eta^ - eta) + R nu
+    d(nu^)  = -L2 (nu^ - nu) + M^-1 (tau + R^T w^ - C(nu) nu - D(nu) nu)
+    d(w^)   = -gamma_w R (nu^ - nu)
+
+    ``tau`` must be the force actually applied over the step (after MRS). w^ estimates a NED
+    disturbance; it is projected on the box |w^_i| <= w_max_i. Explicit Euler at the tick rate.
+    Lyapunov function (2.59): V = |w~|^2 / (2 gamma_w) + |eta~|^2 / 2 + nu~^T M nu~ / 2.
+    """
+
+    __slots__ = ("model", "gains", "eta_hat", "nu_hat", "w_hat", "saturated")
+
+    def __init__(self, model, gains):
+        self.model = model
+        self.gains = gains
+        self.eta_hat = (0.0, 0.0, 0.0)
+        self.nu_hat = (0.0, 0.0, 0.0)
+        self.w_hat = (0.0, 0.0, 0.0)
+        self.saturated = False
+
+    def reset(self, eta_ned, nu_body, w_ned=(0.0, 0.0, 0.0)):
+        """Start from the current data: predictor on the measurement, w^ as given."""
+        self.eta_hat = tuple(float(x) for x in eta_ned)
+        self.nu_hat = tuple(float(x) for x in nu_body)
+        self.w_hat = self._project(w_ned)
+
+    def _project(self, w):
+        wm = self.gains.w_max
+        out = tuple(min(max(float(w[i]), -wm[i]), wm[i]) for i in range(3))
+        self.saturated = out != tuple(float(x) for x in w)
+        return out
+
+    def step(self, dt_s, eta_ned, nu_body, tau_applied):
+        g = self.gains
+        x, y, psi = eta_ned
+        u, v, r = nu_body
+        c, s = math.cos(psi), math.sin(psi)
+        ehx, ehy, ehp = self.eta_hat
+        etx, ety, etp = ehx - x, ehy - y, ssa(ehp - psi)
+        nhu, nhv, nhr = self.nu_hat
+        ntu, ntv, ntr = nhu - u, nhv - v, nhr - r
+        wx, wy, wn = self.w_hat
+        # R^T w^
+        bwx, bwy = c * wx + s * wy, -s * wx + c * wy
+        fx, fy, fn = self.model.coriolis_damping_xyz(u, v, r)
+        ax, ay, an = self.model.minv_xyz(tau_applied[0] + bwx - fx, tau_applied[1] + bwy - fy,
+                                         tau_applied[2] + wn - fn)
+        h = dt_s
+        self.eta_hat = (ehx + h * (-g.l1 * etx + c * u - s * v),
+                        ehy + h * (-g.l1 * ety + s * u + c * v),
+                        ehp + h * (-g.l1 * etp + r))
+        self.nu_hat = (nhu + h * (-g.l2 * ntu + ax), nhv + h * (-g.l2 * ntv + ay),
+                       nhr + h * (-g.l2 * ntr + an))
+        gw = g.gamma_w * h
+        w_new = (wx - gw * (c * ntu - s * ntv), wy - gw * (s * ntu + c * ntv), wn - gw * ntr)
+        if not all(math.isfinite(a) for a in w_new + self.nu_hat + self.eta_hat):
+            self.reset(eta_ned, nu_body)
+            return False
+        self.w_hat = self._project(w_new)
+        return True
+
+    def lyapunov(self, eta_ned, nu_body, w_true_ned):
+        """V of eq. (2.59) for a known true disturbance (for tests)."""
+        me = self.model.m_entries()
+        et = (self.eta_hat[0] - eta_ned[0], self.eta_hat[1] - eta_ned[1],
+              ssa(self.eta_hat[2] - eta_ned[2]))
+        nt = tuple(self.nu_hat[i] - nu_body[i] for i in range(3))
+        wt = tuple(self.w_hat[i] - w_true_ned[i] for i in range(3))
+        mn = _mvec(me, nt)
+        return (sum(a * a for a in wt) / (2.0 * self.gains.gamma_w)
+                + 0.5 * sum(a * a for a in et) + 0.5 * sum(nt[i] * mn[i] for i in range(3)))
+
+
+# --------------------------------------------------------------------------- I&I
+#: Names of the I&I parameters phi, eq. (2.72) in the ERRATA reading.
+PHI_NAMES = ("Y_rv", "Y_r", "Y_vr", "Y_rr", "N_rv", "N_r", "N_vr", "N_rr", "w_x", "w_y", "w_n")
+
+
+def ii_regressor(nu_body, psi):
+    """Phi(nu, psi) of eq. (2.71) in the ERRATA reading: a 3x11 matrix as three row tuples.
+
+    Row 2 (sway) holds |r|v, r, |v|r, |r|r under the Y parameters, row 3 (yaw) the same under
+    the N parameters, and the last three columns are R^T (the NED disturbance in the body frame).
+    """
+    u, v, r = nu_body
+    c, s = math.cos(psi), math.sin(psi)
+    a = (abs(r) * v, r, abs(v) * r, abs(r) * r)
+    z4 = (0.0, 0.0, 0.0, 0.0)
+    return ((0.0,) * 8 + (c, s, 0.0),
+            a + z4 + (-s, c, 0.0),
+            z4 + a + (0.0, 0.0, 1.0))
+
+
+def nominal_phi(model):
+    """phi of the nominal model (the damping parameters; zero disturbance)."""
+    p = model.params
+    return (p.Y_rv, p.Y_r, p.Y_vr, p.Y_rr, p.N_rv, p.N_r, p.N_vr, p.N_rr, 0.0, 0.0, 0.0)
+
+
+def _phi_mul(phi_rows, theta):
+    return tuple(sum(row[j] * theta[j] for j in range(11)) for row in phi_rows)
+
+
+def _phi_t_mul(phi_rows, y):
+    return tuple(phi_rows[0][j] * y[0] + phi_rows[1][j] * y[1] + phi_rows[2][j] * y[2]
+                 for j in range(11))
+
+
+class IIAdaptation:
+    """Immersion and Invariance adaptation, derived anew (ERRATA: (2.82)-(2.83) inconsistent).
+
+    Model (2.70): M nu_dot = tau - C(nu) nu + g(nu) nu + Phi(nu, psi) phi, with phi the eight
+    sway/yaw damping parameters and the NED disturbance w, and g(nu) nu the known rest of
+    -D(nu) nu. Estimate theta = phi^ + beta with
+
+        beta = Gamma Phi^T M z2                                     (replaces 2.81)
+        d(phi^) = -Gamma dPhi^T M z2
+                  - Gamma Phi^T (tau - M alpha_dot - C nu + g nu + Phi theta)   (replaces 2.82)
+
+    so that, with phi~ = theta - phi and M z2_dot = tau - M alpha_dot - C nu + g nu + Phi phi,
+    d(phi~)/dt = -Gamma Phi^T Phi phi~ exactly: the estimate converges wherever Phi is exciting,
+    whatever the control law. dPhi is the time derivative of Phi along the measured nu and psi
+    (finite difference over the tick). The control law (replaces 2.83) is
+
+        tau = M alpha_dot + C(nu) nu - g(nu) nu - K2 z2 - Phi theta
+
+    giving M z2_dot = -K2 z2 - Phi phi~. ``tau`` in the update is the force actually applied.
+    theta is kept inside the box |theta_i - phi_nominal_i| <= phi_max_i.
+    """
+
+    __slots__ = ("model", "gains", "phi_hat", "phi0", "_prev_phi", "saturated", "me")
+
+    def __init__(self, model, gains):
+        self.model = model
+        self.gains = gains
+        self.me = model.m_entries()
+        self.phi0 = nominal_phi(model)
+        self.phi_hat = self.phi0
+        self._prev_phi = None
+        self.saturated = False
+
+    def reset(self, theta=None):
+        self.phi_hat = tuple(theta) if theta is not None else self.phi0
+        self._prev_phi = None
+
+    def known_forces(self, nu_body):
+        """C(nu) nu - g(nu) nu = C nu + D nu + Phi_d phi_d,nominal (the known part)."""
+        u, v, r = nu_body
+        fx, fy, fn = self.model.coriolis_damping_xyz(u, v, r)
+        p0 = self.phi0
+        a = (abs(r) * v, r, abs(v) * r, abs(r) * r)
+        return (fx, fy + sum(a[i] * p0[i] for i in range(4)),
+                fn + sum(a[i] * p0[4 + i] for i in range(4)))
+
+    def beta(self, phi_rows, z2):
+        mz = _mvec(self.me, z2)
+        gk = self.gains.gamma_k
+        pt = _phi_t_mul(phi_rows, mz)
+        return tuple(gk[j] * pt[j] for j in range(11))
+
+    def theta(self, phi_rows, z2):
+        b = self.beta(phi_rows, z2)
+        th = tuple(self.phi_hat[j] + b[j] for j in range(11))
+        return self._project(th)
+
+    def _project(self, th):
+        pm, p0 = self.gains.phi_max, self.phi0
+        out = tuple(min(max(th[j], p0[j] - pm[j]), p0[j] + pm[j]) for j in range(11))
+        self.saturated = out != th
+        return out
+
+    def step(self, dt_s, nu_body, psi, z2, dalpha, tau_applied):
+        """Advance phi^ over dt_s with the applied force; returns the new theta."""
+        rows = ii_regressor(nu_body, psi)
+        mz = _mvec(self.me, z2)
+        if self._prev_phi is None or dt_s <= 0.0:
+            drows = ((0.0,) * 11,) * 3
+        else:
+            prev = self._prev_phi
+            drows = tuple(tuple((rows[i][j] - prev[i][j]) / dt_s for j in range(11))
+                          for i in range(3))
+        self._prev_phi = rows
+        th = self.theta(rows, z2)
+        kf = self.known_forces(nu_body)
+        ma = _mvec(self.me, dalpha)
+        pth = _phi_mul(rows, th)
+        e = tuple(tau_applied[i] - ma[i] - kf[i] + pth[i] for i in range(3))
+        a = _phi_t_mul(drows, mz)
+        b = _phi_t_mul(rows, e)
+        gk = self.gains.gamma_k
+        new = tuple(self.phi_hat[j] - dt_s * gk[j] * (a[j] + b[j]) for j in range(11))
+        if not all(math.isfinite(x) for x in new):
+            self.reset()
+            return self.theta(rows, z2)
+        self.phi_hat = new
+        return self.theta(rows, z2)
+
+    def tau(self, nu_body, psi, z2, dalpha, gains_nominal):
+        """The I&I control law for the present theta."""
+        rows = ii_regressor(nu_body, psi)
+        th = self.theta(rows, z2)
+        ma = _mvec(self.me, dalpha)
+        kf = self.known_forces(nu_body)
+        kz = velocity_feedback(self.me, z2, gains_nominal, linear=False)
+        pth = _phi_mul(rows, th)
+        return tuple(ma[i] + kf[i] - kz[i] - pth[i] for i in range(3))

@@ -1,0 +1,1 @@
+"""csad_estimator: Frozen-signal-aware velocity estimator, lab-style bags and bag replay."""

@@ -1,0 +1,425 @@
+"""Frozen-signal-aware velocity estimation from a mocap pose stream (Section 4.3.1).
+
+No rclpy. Two estimators share one fault-handling frame (:class:`PoseEstimator`):
+
+* ``thesis``: the derivative filter of eqs. (4.4)-(4.7) with the per-sample acceleration limits
+  of Table 4.3, dead reckoning while frozen (4.8)-(4.9) and re-initialisation on recovery
+  (4.10)-(4.11, with the NED derivative R(psi^) nu^ as ERRATA corrects);
+* ``observer``: a model-based nonlinear observer (the thesis' future work, Section 5.1) that
+  predicts with the vessel model and the applied force and corrects with the pose;
+* ``plain``: the lab's original derivative filter (no limits, no freeze handling), for
+  comparison.
+
+The frame applies the position-reference checks of industrial DP systems, each named and
+counted: the freeze test (identical samples in a row, threshold from the capture rate), the
+jump/prediction test, the variance test; silence (no message) and dead reckoning with a stated
+limit, after which the estimate is reported lost.
+
+Call ``step(t_s, eta_ned)`` for every message and ``tick(t_s)`` from a watchdog when no message
+came; both return an :class:`Estimate`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import csad_model
+from csad_model import ssa
+
+from .config import EstimatorConfig
+
+NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT = (
+    "normal", "frozen", "dead_reckoning", "recovering", "lost", "init")
+MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT)
+
+
+@dataclass
+class Estimate:
+    t_s: float
+    eta_ned: tuple            # heading wrapped to [-pi, pi)
+    nu_body: tuple
+    mode: str
+    accepted: bool = True     # the input sample was used
+    reason: str = ""          # why it was refused, when it was
+    dead_reckoning_s: float = 0.0
+
+    @property
+    def lost(self) -> bool:
+        return self.mode == LOST
+
+    @property
+    def flagged(self) -> bool:
+        return self.mode in (FROZEN, DEAD_RECKONING, LOST)
+
+
+@dataclass
+class Counters:
+    samples: int = 0
+    refused_nonfinite: int = 0
+    refused_old_stamp: int = 0
+    refused_duplicate_stamp: int = 0
+    freezes: int = 0
+    jumps_refused: int = 0
+    jumps_accepted: int = 0
+    silences: int = 0
+    variance_failures: int = 0
+    lost: int = 0
+    resets: int = 0
+    dead_reckoning_s: float = 0.0
+    max_dnu_per_sample: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+
+    def as_dict(self):
+        return dict(self.__dict__)
+
+
+class PoseEstimator:
+    """The frame: stamps, heading unwrapping, checks, silence, dead reckoning, lost."""
+
+    def __init__(self, config: EstimatorConfig, model=None):
+        self.config = config
+        self.model = model
+        self.freeze_run = config.freeze_run()
+        self.counters = Counters()
+        self.reset()
+
+    # ---------------------------------------------------------------- state handling
+    def reset(self):
+        """Forget the run (a backward clock jump, or a new run)."""
+        self.mode = INIT
+        self.t_last: float | None = None          # last accepted message stamp
+        self.t_state: float | None = None         # time the state refers to
+        self.last_sample: tuple | None = None
+        self.run = 0                              # identical samples in a row
+        self._snapshot = None
+        self.psi_unwrapped = 0.0
+        self.last_distinct: tuple | None = None   # unwrapped
+        self.t_distinct: float | None = None
+        self.jump_run = 0
+        self.var_ema = 0.0
+        self.var_failed = False
+        self.dr_since: float | None = None
+        self.recover_left = 0
+        self.tau_body = (0.0, 0.0, 0.0)
+        self._init_state()
+
+    def set_applied_force(self, tau_body):
+        """The force the thrusters apply now (used by the model-based observer)."""
+        self.tau_body = tuple(float(x) for x in tau_body)
+
+    # subclasses: _init_state, _start(eta_u), _update(dt, eta_u), _predict(dt), _reinit(),
+    #             _get_state(), _set_state(s), eta_hat_u (unwrapped), nu_hat
+
+    # ---------------------------------------------------------------- public steps
+    def step(self, t_s: float, eta_ned) -> Estimate:
+        """Process one pose message stamped ``t_s``."""
+        c, cfg = self.counters, self.config
+        eta_ned = tuple(float(x) for x in eta_ned)
+        if not all(math.isfinite(x) for x in eta_ned) or not math.isfinite(t_s):
+            c.refused_nonfinite += 1
+            return self._refused(t_s, "non-finite")
+        if self.t_last is not None:
+            if t_s == self.t_last:
+                c.refused_duplicate_stamp += 1
+                return self._refused(t_s, "duplicate stamp")
+            if t_s < self.t_last:
+                c.refused_old_stamp += 1
+                return self._refused(t_s, "stamp older than the last accepted")
+        c.samples += 1
+        if self.mode == INIT or self.t_state is None:
+            self.t_last = self.t_state = t_s
+            self.psi_unwrapped = eta_ned[2]
+            self.last_sample = eta_ned
+            self.last_distinct = eta_ned
+            self.t_distinct = t_s
+            self._start(eta_ned)
+            self.mode = NORMAL
+            return self._estimate(t_s)
+        dt = t_s - self.t_state
+        gap = t_s - self.t_last
+        self.t_last = t_s
+        # heading unwrapping
+        psi_u = self.psi_unwrapped + ssa(eta_ned[2] - self.last_sample[2])
+        sample_u = (eta_ned[0], eta_ned[1], psi_u)
+        identical = all(abs(eta_ned[i] - self.last_sample[i]) <= cfg.identical_tol
+                        for i in range(3))
+        prev_sample = self.last_sample
+        self.last_sample = eta_ned
+        self.psi_unwrapped = psi_u
+        was_silent = gap > cfg.silence_s or self.mode in (DEAD_RECKONING, LOST) and not identical
+
+        if cfg.kind != "plain" and identical:
+            self.run += 1
+            if self.run == 1:
+                self._snapshot = (self._get_state(), self.t_state, self.mode)
+            if self.run + 1 >= self.freeze_run and self.mode != FROZEN and self.mode != LOST:
+                # Freeze test: rewind to the first repeat and dead-reckon from there.
+                c.freezes += 1
+                state, t_snap, _ = self._snapshot
+                self._set_state(state)
+                self.t_state = t_snap
+                self.mode = FROZEN
+                self.dr_since = t_snap
+            if self.mode in (FROZEN, LOST):
+                self._dead_reckon_to(t_s)
+                return self._estimate(t_s)
+            # a repeat inside a normal hold: a measurement as the thesis filter sees it
+            self._measure(dt, sample_u, t_s, new_capture=False)
+            return self._estimate(t_s)
+
+        # a new value (or the plain filter)
+        self.run = 0
+        self._snapshot = None
+        if self.mode in (FROZEN, DEAD_RECKONING, LOST) or was_silent:
+            # Recovery (4.10)-(4.11): continue from the dead-reckoned state, no jump test.
+            if was_silent and self.mode not in (FROZEN, DEAD_RECKONING, LOST):
+                c.silences += 1
+            self._dead_reckon_to(t_s)
+            self._reinit()
+            self.mode = RECOVERING
+            self.recover_left = cfg.recovery_samples
+            self.dr_since = None
+            self.jump_run = 0
+            self._measure(0.0, sample_u, t_s, new_capture=True, skip_dt=True)
+            self._set_distinct(sample_u, t_s)
+            return self._estimate(t_s)
+
+        if cfg.kind != "plain" and cfg.jump_test and self.last_distinct is not None:
+            refused = self._jump_test(sample_u, t_s)
+            if refused:
+                self._dead_reckon_to(t_s, count=False)
+                self.last_sample = prev_sample if self.jump_run == 1 else self.last_sample
+                return self._estimate(t_s, accepted=False, reason="jump")
+        self._measure(dt, sample_u, t_s, new_capture=True)
+        self._set_distinct(sample_u, t_s)
+        if self.mode == RECOVERING:
+            self.recover_left -= 1
+            if self.recover_left <= 0:
+                self.mode = NORMAL
+        return self._estimate(t_s)
+
+    def tick(self, t_s: float) -> Estimate | None:
+        """Watchdog: no message came. Dead-reckons when silent; None when not silent yet."""
+        cfg = self.config
+        if self.t_last is None or self.mode == INIT:
+            return None
+        if t_s < self.t_state:
+            return None
+        if t_s - self.t_last <= cfg.silence_s:
+            return None
+        if self.mode not in (DEAD_RECKONING, LOST, FROZEN):
+            self.counters.silences += 1
+            self.mode = DEAD_RECKONING
+            self.dr_since = self.t_state
+        self._dead_reckon_to(t_s)
+        return self._estimate(t_s)
+
+    # ---------------------------------------------------------------- internals
+    def _set_distinct(self, sample_u, t_s):
+        self.last_distinct = sample_u
+        self.t_distinct = t_s
+        self.jump_run = 0
+
+    def _jump_test(self, sample_u, t_s) -> bool:
+        """Prediction test: the new sample against the last distinct one moved by nu^."""
+        cfg, c = self.config, self.counters
+        ld, dt = self.last_distinct, t_s - self.t_distinct
+        psi = self.eta_hat_u[2]
+        cs, sn = math.cos(psi), math.sin(psi)
+        u, v, r = self.nu_hat
+        px = ld[0] + dt * (cs * u - sn * v)
+        py = ld[1] + dt * (sn * u + cs * v)
+        pp = ld[2] + dt * r
+        ix, iy, ip = sample_u[0] - px, sample_u[1] - py, sample_u[2] - pp
+        d2 = ix * ix + iy * iy
+        # variance test on the innovation
+        n = cfg.variance_window
+        self.var_ema += (d2 - self.var_ema) / n
+        failed = math.sqrt(self.var_ema) > cfg.variance_limit_m
+        if failed and not self.var_failed:
+            c.variance_failures += 1
+        self.var_failed = failed
+        thr = max(cfg.jump_m, 5.0 * math.sqrt(self.var_ema))
+        if math.sqrt(d2) > thr or abs(ip) > cfg.jump_rad:
+            self.jump_run += 1
+            if self.jump_run >= cfg.jump_accept_after:
+                c.jumps_accepted += 1
+                self._reinit()
+                self._set_distinct(sample_u, t_s)
+                return False
+            if self.jump_run == 1:
+                c.jumps_refused += 1
+            return True
+        return False
+
+    def _dead_reckon_to(self, t_s, count=True):
+        dt = t_s - self.t_state
+        if dt > 0.0:
+            self._predict(dt)
+            self.t_state = t_s
+            if count:
+                self.counters.dead_reckoning_s += dt
+        if self.dr_since is not None and self.mode != LOST and \
+                t_s - self.dr_since > self.config.dead_reckoning_limit_s:
+            self.mode = LOST
+            self.counters.lost += 1
+
+    def _measure(self, dt, sample_u, t_s, new_capture, skip_dt=False):
+        nu_before = self.nu_hat
+        self._update(0.0 if skip_dt else dt, sample_u, new_capture)
+        self.t_state = t_s
+        m = self.counters.max_dnu_per_sample
+        for i in range(3):
+            m[i] = max(m[i], abs(self.nu_hat[i] - nu_before[i]))
+
+    def _refused(self, t_s, reason):
+        if self.t_state is None:
+            return Estimate(t_s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), INIT, False, reason)
+        return self._estimate(self.t_state, accepted=False, reason=reason)
+
+    def _estimate(self, t_s, accepted=True, reason=""):
+        e = self.eta_hat_u
+        dr = 0.0 if self.dr_since is None else max(0.0, t_s - self.dr_since)
+        return Estimate(t_s, (e[0], e[1], ssa(e[2])), tuple(self.nu_hat), self.mode, accepted,
+                        reason, dr)
+
+    def diagnostics(self) -> dict:
+        d = self.counters.as_dict()
+        d.update(mode=self.mode, kind=self.config.kind, freeze_threshold=self.freeze_run,
+                 variance_test_failed=self.var_failed)
+        return d
+
+
+class DerivativeFilter(PoseEstimator):
+    """The thesis estimator, eqs. (4.4)-(4.11) with Table 4.3's limits (or plain, without)."""
+
+    def _init_state(self):
+        self.eta_f = (0.0, 0.0, 0.0)      # filtered pose (unwrapped heading)
+        self.deta_f = (0.0, 0.0, 0.0)     # filtered NED derivative
+        self.nu_hat = (0.0, 0.0, 0.0)
+        self.eta_hat_u = (0.0, 0.0, 0.0)
+
+    def _start(self, eta):
+        self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
+        self.deta_f = self.nu_hat = (0.0, 0.0, 0.0)
+
+    def _get_state(self):
+        return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u)
+
+    def _set_state(self, s):
+        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = s
+
+    def _update(self, dt, m, new_capture):
+        cfg = self.config
+        a, b = cfg.a, cfg.b
+        ef = tuple(a * m[i] + (1.0 - a) * self.eta_f[i] for i in range(3))          # (4.4)
+        if dt <= 0.0:
+            self.eta_f = ef
+            self.eta_hat_u = ef
+            return
+        raw = tuple((ef[i] - self.eta_f[i]) / dt for i in range(3))                  # (4.5)
+        d = tuple(b * raw[i] + (1.0 - b) * self.deta_f[i] for i in range(3))         # (4.6)
+        psi = ef[2]
+        c, s = math.cos(psi), math.sin(psi)
+        nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                       # (4.7)
+        if cfg.kind != "plain":
+            scale = dt / 0.01
+            lim = cfg.accel_limit
+            nu = tuple(self.nu_hat[i] + min(max(nu[i] - self.nu_hat[i], -lim[i] * scale),
+                                            lim[i] * scale) for i in range(3))
+            d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
+        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
+
+    def _predict(self, dt):
+        """Dead reckoning (4.8)-(4.9): eta^ = integral of R(psi^) nu^, nu^ held."""
+        x, y, p = self.eta_hat_u
+        u, v, r = self.nu_hat
+        c, s = math.cos(p), math.sin(p)
+        self.eta_hat_u = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), p + dt * r)
+
+    def _reinit(self):
+        """(4.10)-(4.11): eta_f(n-1) = eta^(n-1), d(eta_f)(n-1) = R(psi^) nu^(n-1)."""
+        p = self.eta_hat_u[2]
+        c, s = math.cos(p), math.sin(p)
+        u, v, r = self.nu_hat
+        self.eta_f = self.eta_hat_u
+        self.deta_f = (c * u - s * v, s * u + c * v, r)
+
+
+class ModelObserver(PoseEstimator):
+    """Model-based nonlinear observer (thesis Section 5.1's future work).
+
+        d(eta^) = R(psi^) nu^ + K1 y~
+        d(nu^)  = M^-1 (tau + R^T b^ - C(nu^) nu^ - D(nu^) nu^) + R^T K2 y~
+        d(b^)   = K3 y~
+
+    y~ = y - eta^ (heading wrapped), K1 = 2 zeta omega, K2 = omega^2 per DOF, K3 the bias gain;
+    b^ is a slowly varying NED force. Corrections are applied only when a new capture arrives
+    (held repeats carry no new information), scaled by the time since the last new capture.
+    Without a measurement (frozen, silent, refused) it predicts with the model and the applied
+    force: dead reckoning that knows the thrust.
+    """
+
+    def _init_state(self):
+        self.eta_hat_u = (0.0, 0.0, 0.0)
+        self.nu_hat = (0.0, 0.0, 0.0)
+        self.b_hat = (0.0, 0.0, 0.0)
+        self._t_since_capture = 0.0
+        if self.model is None:
+            self.model = csad_model.load(self.config.vessel)
+
+    def _start(self, eta):
+        self.eta_hat_u = eta
+        self.nu_hat = (0.0, 0.0, 0.0)
+        self._t_since_capture = 0.0
+
+    def _get_state(self):
+        return (self.eta_hat_u, self.nu_hat, self.b_hat, self._t_since_capture)
+
+    def _set_state(self, s):
+        self.eta_hat_u, self.nu_hat, self.b_hat, self._t_since_capture = s
+
+    def _predict(self, dt):
+        x, y, p = self.eta_hat_u
+        u, v, r = self.nu_hat
+        c, s = math.cos(p), math.sin(p)
+        bx, by, bn = self.b_hat
+        t = self.tau_body
+        fx = t[0] + c * bx + s * by
+        fy = t[1] - s * bx + c * by
+        a = self.model.nu_dot_xyz(u, v, r, fx, fy, t[2] + bn)
+        self.eta_hat_u = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), p + dt * r)
+        self.nu_hat = (u + dt * a[0], v + dt * a[1], r + dt * a[2])
+        self._t_since_capture += dt
+
+    def _update(self, dt, m, new_capture):
+        if dt > 0.0:
+            self._predict(dt)
+        if not new_capture:
+            return
+        cfg = self.config
+        h = min(self._t_since_capture, 0.2) if self._t_since_capture > 0.0 else dt
+        self._t_since_capture = 0.0
+        if h <= 0.0:
+            return
+        e = self.eta_hat_u
+        yt = (m[0] - e[0], m[1] - e[1], ssa(m[2] - e[2]))
+        w, z, kb = cfg.obs_omega, cfg.obs_zeta, cfg.obs_bias_gain
+        k1 = tuple(2.0 * z[i] * w[i] for i in range(3))
+        k2 = tuple(w[i] * w[i] for i in range(3))
+        p = e[2]
+        c, s = math.cos(p), math.sin(p)
+        cx, cy, cn = k2[0] * yt[0], k2[1] * yt[1], k2[2] * yt[2]
+        self.eta_hat_u = tuple(e[i] + h * k1[i] * yt[i] for i in range(3))
+        u, v, r = self.nu_hat
+        self.nu_hat = (u + h * (c * cx + s * cy), v + h * (-s * cx + c * cy), r + h * cn)
+        self.b_hat = tuple(self.b_hat[i] + h * kb[i] * yt[i] for i in range(3))
+
+    def _reinit(self):
+        self._t_since_capture = 0.0
+
+
+def make_estimator(config: EstimatorConfig, model=None) -> PoseEstimator:
+    """The estimator named by ``config.kind``."""
+    if config.kind == "observer":
+        return ModelObserver(config, model)
+    return DerivativeFilter(config, model)

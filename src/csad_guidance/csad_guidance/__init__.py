@@ -1,0 +1,1 @@
+"""csad_guidance: The 4-corner target generator."""

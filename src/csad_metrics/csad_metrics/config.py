@@ -1,0 +1,12 @@
+"""Metrics recorder configuration."""
+from dataclasses import dataclass
+
+from csad_model.config import param
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    max_time_s: float = param(900.0, "end the test (incomplete) after this much time (s)",
+                              lo=1.0, hi=1e6)
+    run_dir: str = param("", "directory for summary.json and metrics.csv ('' = none)")
+    publish_every: int = param(10, "publish live metrics every N samples", lo=1, hi=100000)

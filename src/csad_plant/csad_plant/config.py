@@ -1,0 +1,118 @@
+"""Plant configuration: dynamics, thrusters, environment and the Qualisys emulation."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from csad_model.config import ConfigError, param
+
+FAULT_TYPES = ("freeze", "jump", "dropout")
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    """The vessel with the uncertainty of eq. (3.1)."""
+
+    vessel: str = param("lab2", "vessel parameter set of the plant (the 'real' ship)")
+    delta: float = param(1.0, "inertia and Coriolis factor, M* = delta M (Table 3.1: 1.5)",
+                         lo=0.1, hi=10.0)
+    sigma: float = param(1.0, "damping factor, D* = sigma D (Table 3.1: 2)", lo=0.1, hi=10.0)
+    rho: float = param(1.0, "thrust factor, tau* = rho tau (Table 3.1: 0.8)", lo=0.1, hi=10.0)
+    rate_hz: float = param(100.0, "integration and publication rate (Hz)", lo=1.0, hi=2000.0)
+    substeps: int = param(1, "RK4 substeps per step", lo=1, hi=100)
+    method: str = param("rk4", "integration method", choices=("rk4", "euler"))
+    initial_pose: tuple = param((0.0, 0.0, 0.0), "initial x, y (m), psi (deg)")
+
+
+@dataclass(frozen=True)
+class ThrusterConfig:
+    """The commanded force is held between commands, limited, optionally lagged."""
+
+    limit: tuple = param((3.436, 1.979, 1.728),
+                         "largest force per DOF (N, N, N m): the thrust that holds the measured "
+                         "top speeds of Section 4.3.2 on lab2; 0 = unlimited", lo=0.0)
+    lag_s: float = param(0.0, "first-order thrust lag time constant (s); 0 = none",
+                         lo=0.0, hi=10.0)
+    timeout_s: float = param(1.0, "no command for this long: thrust goes to zero (s)",
+                             lo=0.01, hi=60.0)
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """NED disturbance force: constant plus first-order Gauss-Markov."""
+
+    constant: tuple = param((0.0, 0.0, 0.0), "constant NED force [N, N, N m]")
+    gm_sigma: tuple = param((0.0, 0.0, 0.0), "stationary std of the Gauss-Markov part", lo=0.0)
+    gm_tau_s: float = param(60.0, "Gauss-Markov correlation time (s)", lo=0.1, hi=1e5)
+
+
+@dataclass(frozen=True)
+class NoiseConfig:
+    """Measurement noise of Section 3.1: band-passed white noise plus weaker white noise.
+
+    Powers as in Simulink's band-limited white noise (variance = power / sample time).
+    """
+
+    pos_filtered: tuple = param((1.5e-7, 6.0e-7, 1.5e-7), "power of the band-passed noise on "
+                                "x, y, psi (Table 3.1 'eta filtered')", lo=0.0)
+    pos_added: tuple = param((0.75e-7, 3.0e-7, 0.75e-7), "power of the white noise on x, y, psi "
+                             "(Table 3.1 'eta added')", lo=0.0)
+    vel_filtered: tuple = param((0.1e-6, 0.24e-6, 0.48e-6), "power of the band-passed noise on "
+                                "u, v, r (Table 3.1)", lo=0.0)
+    vel_added: tuple = param((0.05e-7, 0.05e-7, 0.25e-7), "power of the white noise on u, v, r",
+                             lo=0.0)
+    band_hz: float = param(20.0, "centre of the band-pass (Hz)", lo=0.1, hi=1000.0)
+    band_q: float = param(1.0, "quality factor of the band-pass", lo=0.1, hi=100.0)
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """Qualisys faults on a seeded random schedule (rates per second of capture) or scripted."""
+
+    freeze_rate: float = param(0.0, "frozen stretches per second", lo=0.0, hi=10.0)
+    freeze_min_s: float = param(0.1, "shortest freeze (s)", lo=0.0, hi=60.0)
+    freeze_max_s: float = param(3.0, "longest freeze (s)", lo=0.0, hi=60.0)
+    jump_rate: float = param(0.0, "reflection-shadow jumps per second", lo=0.0, hi=10.0)
+    jump_size_m: float = param(0.02, "jump size (m), Section 4.3.1: about 2 cm", lo=0.0, hi=1.0)
+    jump_frames: int = param(1, "capture frames a jump lasts", lo=1, hi=100)
+    dropout_rate: float = param(0.0, "drop-outs (no message at all) per second", lo=0.0, hi=10.0)
+    dropout_min_s: float = param(0.05, "shortest drop-out (s)", lo=0.0, hi=60.0)
+    dropout_max_s: float = param(0.5, "longest drop-out (s)", lo=0.0, hi=60.0)
+    scripted: tuple = param((), "scripted faults: flat list of (type code, start s, duration s, "
+                            "size m); type codes 1 freeze, 2 jump, 3 dropout", length=None)
+
+    def validate(self):
+        for a, b in (("freeze_min_s", "freeze_max_s"), ("dropout_min_s", "dropout_max_s")):
+            if getattr(self, a) > getattr(self, b):
+                raise ConfigError(f"{a} ({getattr(self, a)}) must not exceed {b} "
+                                  f"({getattr(self, b)})")
+        if len(self.scripted) % 4:
+            raise ConfigError("scripted: expected groups of 4 values (type, start_s, duration_s, "
+                              f"size_m), got {len(self.scripted)} values")
+        for i in range(0, len(self.scripted), 4):
+            if int(self.scripted[i]) not in (1, 2, 3):
+                raise ConfigError(f"scripted[{i}]: unknown fault type {self.scripted[i]}; "
+                                  "expected 1 (freeze), 2 (jump) or 3 (dropout)")
+
+
+@dataclass(frozen=True)
+class MocapConfig:
+    """Qualisys as the vessel computer sees it."""
+
+    capture_rate_hz: float = param(20.0, "capture rate; samples held in between (Hz): 20 as in "
+                                   "the thesis, 50 as in the 2017 logs", lo=0.1, hi=1000.0)
+    delay_s: float = param(0.0, "transport delay (s)", lo=0.0, hi=5.0)
+    noise_enabled: bool = param(True, "add measurement noise")
+    noise: NoiseConfig = NoiseConfig()
+    faults: FaultConfig = FaultConfig()
+    velocity_measurement: bool = param(False, "also publish a noisy velocity measurement (the "
+                                       "thesis simulator's feedback, Table 3.1)")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    seed: int = param(1, "seed of every random stream (noise, faults, disturbance)", lo=0,
+                      hi=2**31 - 1)
+    dynamics: DynamicsConfig = DynamicsConfig()
+    thrusters: ThrusterConfig = ThrusterConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    mocap: MocapConfig = MocapConfig()

@@ -1,0 +1,332 @@
+"""The noisy CSAD plant: the vessel of eq. (3.1), thrusters, environment, Qualisys emulation.
+
+No rclpy. ``Plant.step(tau_cmd, t_cmd_s)`` advances one sample (1/rate_hz) and returns the
+measurement the vessel computer would receive (or ``None`` in a drop-out) with the faults that
+started at this sample. Every random stream (noise, faults, disturbance) has its own generator
+spawned from one seed, so switching a fault on does not change the noise.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from collections import deque
+
+import numpy as np
+
+import csad_model
+from csad_model import rk4_step, ssa
+from csad_model.integrate import METHODS
+
+from .config import PlantConfig
+
+FAULT_CODES = {1: "freeze", 2: "jump", 3: "dropout"}
+
+
+class Normals:
+    """Standard normal draws from a numpy Generator, a block at a time (cheap per draw)."""
+
+    __slots__ = ("rng", "_buf", "_i")
+
+    def __init__(self, rng: np.random.Generator, block: int = 8192):
+        self.rng = rng
+        self._buf = rng.standard_normal(block).tolist()
+        self._i = 0
+
+    def __call__(self) -> float:
+        if self._i >= len(self._buf):
+            self._buf = self.rng.standard_normal(len(self._buf)).tolist()
+            self._i = 0
+        x = self._buf[self._i]
+        self._i += 1
+        return x
+
+
+class Uniforms(Normals):
+    def __init__(self, rng, block: int = 8192):
+        self.rng = rng
+        self._buf = rng.random(block).tolist()
+        self._i = 0
+
+    def __call__(self) -> float:
+        if self._i >= len(self._buf):
+            self._buf = self.rng.random(len(self._buf)).tolist()
+            self._i = 0
+        x = self._buf[self._i]
+        self._i += 1
+        return x
+
+
+class BandPass:
+    """Second-order digital band-pass (unit gain at the centre frequency), direct form I."""
+
+    __slots__ = ("b0", "b2", "a1", "a2", "x1", "x2", "y1", "y2")
+
+    def __init__(self, f0_hz: float, q: float, fs_hz: float):
+        f0 = min(f0_hz, 0.45 * fs_hz)
+        w0 = 2.0 * math.pi * f0 / fs_hz
+        alpha = math.sin(w0) / (2.0 * q)
+        a0 = 1.0 + alpha
+        self.b0, self.b2 = alpha / a0, -alpha / a0
+        self.a1, self.a2 = -2.0 * math.cos(w0) / a0, (1.0 - alpha) / a0
+        self.x1 = self.x2 = self.y1 = self.y2 = 0.0
+
+    def __call__(self, x: float) -> float:
+        y = self.b0 * x + self.b2 * self.x2 - self.a1 * self.y1 - self.a2 * self.y2
+        self.x2, self.x1 = self.x1, x
+        self.y2, self.y1 = self.y1, y
+        return y
+
+
+class ShapedNoise:
+    """Section 3.1, Fig. 3.3: band-passed white noise plus weaker white noise, per DOF.
+
+    Simulink's band-limited white noise of power P sampled at T has variance P / T.
+    """
+
+    def __init__(self, filtered_power, added_power, band_hz, q, fs_hz, normals: Normals):
+        t = 1.0 / fs_hz
+        self.sf = [math.sqrt(p / t) for p in filtered_power]
+        self.sa = [math.sqrt(p / t) for p in added_power]
+        self.bp = [BandPass(band_hz, q, fs_hz) for _ in range(3)]
+        self.n = normals
+
+    def __call__(self):
+        n = self.n
+        return tuple(self.bp[i](self.sf[i] * n()) + self.sa[i] * n() for i in range(3))
+
+
+@dataclass
+class Fault:
+    kind: str
+    start_s: float
+    duration_s: float
+    size_m: float = 0.0
+    scripted: bool = False
+    direction: tuple = (1.0, 0.0)
+
+    def as_dict(self):
+        return {"type": self.kind, "start_s": self.start_s, "duration_s": self.duration_s,
+                "size_m": self.size_m, "scripted": self.scripted}
+
+
+@dataclass
+class Measurement:
+    t_s: float
+    eta_ned: tuple
+    nu_body: tuple | None = None      # the thesis' noisy velocity measurement, when enabled
+
+
+class Mocap:
+    """Qualisys emulation: capture at capture_rate_hz with sample-and-hold at the output rate,
+    noise, reflection-shadow jumps, frozen stretches, drop-outs, transport delay."""
+
+    def __init__(self, cfg, fs_hz: float, seed_seq: np.random.SeedSequence):
+        self.cfg = cfg
+        self.fs = fs_hz
+        s_noise, s_vel, s_fault = seed_seq.spawn(3)
+        nc = cfg.noise
+        self.noise = ShapedNoise(nc.pos_filtered, nc.pos_added, nc.band_hz, nc.band_q, fs_hz,
+                                 Normals(np.random.default_rng(s_noise)))
+        self.vel_noise = ShapedNoise(nc.vel_filtered, nc.vel_added, nc.band_hz, nc.band_q,
+                                     fs_hz, Normals(np.random.default_rng(s_vel)))
+        self.u = Uniforms(np.random.default_rng(s_fault))
+        self.capture_period = 1.0 / cfg.capture_rate_hz
+        self.next_capture = 0.0
+        self.held: tuple | None = None
+        self.delay_n = int(round(cfg.delay_s * fs_hz))
+        self.fifo: deque = deque()
+        f = cfg.faults
+        self.scripted = [Fault(FAULT_CODES[int(f.scripted[i])], f.scripted[i + 1],
+                               f.scripted[i + 2], f.scripted[i + 3], True)
+                         for i in range(0, len(f.scripted), 4)]
+        self.active: dict[str, Fault] = {}
+        self.jump_frames_left = 0
+        self.jump_offset = (0.0, 0.0)
+        self.counts = {"freeze": 0, "jump": 0, "dropout": 0}
+        self.samples = 0
+        self.dropped = 0
+
+    def _maybe_start(self, kind, rate, t_s, dmin, dmax, size=0.0):
+        if kind in self.active or rate <= 0.0:
+            return None
+        if self.u() < rate / self.fs:
+            dur = dmin + (dmax - dmin) * self.u()
+            ang = 2.0 * math.pi * self.u()
+            return Fault(kind, t_s, dur, size, False, (math.cos(ang), math.sin(ang)))
+        return None
+
+    def sample(self, t_s: float, eta_true, nu_true):
+        """The measurement at sample time t_s, or None; and the faults that start now."""
+        cfg, f = self.cfg, self.cfg.faults
+        started = []
+        # end faults whose time is over
+        for kind in [k for k, flt in self.active.items()
+                     if t_s >= flt.start_s + flt.duration_s - 1e-9]:
+            del self.active[kind]
+        new = []
+        for flt in self.scripted:
+            if flt.start_s - 1e-9 <= t_s < flt.start_s + 1e-9 + 0.5 / self.fs:
+                new.append(flt)
+        new.append(self._maybe_start("freeze", f.freeze_rate, t_s, f.freeze_min_s,
+                                     f.freeze_max_s))
+        new.append(self._maybe_start("jump", f.jump_rate, t_s, 0.0, 0.0, f.jump_size_m))
+        new.append(self._maybe_start("dropout", f.dropout_rate, t_s, f.dropout_min_s,
+                                     f.dropout_max_s))
+        for flt in new:
+            if flt is None or flt.kind in self.active:
+                continue
+            if flt.kind == "jump":
+                self.jump_frames_left = f.jump_frames if not flt.scripted else max(
+                    1, int(round(flt.duration_s * cfg.capture_rate_hz)))
+                self.jump_offset = (flt.size_m * flt.direction[0], flt.size_m * flt.direction[1])
+                self.counts["jump"] += 1
+                started.append(flt)
+                continue
+            self.active[flt.kind] = flt
+            self.counts[flt.kind] += 1
+            started.append(flt)
+        noise = self.noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
+        vnoise = self.vel_noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
+        if t_s >= self.next_capture - 1e-9 or self.held is None:
+            self.next_capture += self.capture_period
+            if self.next_capture <= t_s:
+                self.next_capture = t_s + self.capture_period
+            if "freeze" not in self.active or self.held is None:
+                x = eta_true[0] + noise[0]
+                y = eta_true[1] + noise[1]
+                if self.jump_frames_left > 0:
+                    x += self.jump_offset[0]
+                    y += self.jump_offset[1]
+                    self.jump_frames_left -= 1
+                self.held = (x, y, ssa(eta_true[2] + noise[2]))
+        nu_meas = None
+        if cfg.velocity_measurement:
+            nu_meas = tuple(nu_true[i] + vnoise[i] for i in range(3))
+        out = self.held
+        if self.delay_n:
+            self.fifo.append((out, nu_meas))
+            if len(self.fifo) <= self.delay_n:
+                out_pair = self.fifo[0]
+            else:
+                out_pair = self.fifo.popleft()
+            out, nu_meas = out_pair
+        if "dropout" in self.active:
+            self.dropped += 1
+            return None, started
+        self.samples += 1
+        return Measurement(t_s, out, nu_meas), started
+
+
+class Plant:
+    """The CSAD plant: dynamics with uncertainty, held and limited thrust, disturbance, mocap."""
+
+    def __init__(self, config: PlantConfig, model=None):
+        self.config = config
+        d = config.dynamics
+        self.model = model if model is not None else csad_model.load(d.vessel)
+        self.dt = 1.0 / d.rate_hz
+        self._step_fn = METHODS[d.method]
+        ss = np.random.SeedSequence(config.seed)
+        s_mocap, s_dist = ss.spawn(2)
+        self.mocap = Mocap(config.mocap, d.rate_hz, s_mocap)
+        self._dist_n = Normals(np.random.default_rng(s_dist))
+        self.reset()
+
+    def reset(self, initial_pose=None):
+        d = self.config.dynamics
+        pose = initial_pose if initial_pose is not None else d.initial_pose
+        self.state = (float(pose[0]), float(pose[1]), math.radians(pose[2]), 0.0, 0.0, 0.0)
+        self.k = 0
+        self.t = 0.0
+        self.tau_cmd = (0.0, 0.0, 0.0)
+        self.tau_thrust = (0.0, 0.0, 0.0)
+        self.t_last_cmd: float | None = None
+        self.timed_out = False
+        self.gm = [0.0, 0.0, 0.0]
+        self.commands = 0
+
+    # ------------------------------------------------------------------ thrusters
+    def command(self, tau_body, t_s: float):
+        """A new thrust command (held until the next one). Non-finite values are refused."""
+        tau = tuple(float(x) for x in tau_body)
+        if not all(math.isfinite(x) for x in tau):
+            raise ValueError(f"non-finite thrust command {tau} refused; last valid thrust held")
+        lim = self.config.thrusters.limit
+        self.tau_cmd = tuple(min(max(tau[i], -lim[i]), lim[i]) if lim[i] > 0.0 else tau[i]
+                             for i in range(3))
+        self.t_last_cmd = t_s
+        self.timed_out = False
+        self.commands += 1
+
+    def _thrust(self):
+        th = self.config.thrusters
+        target = self.tau_cmd
+        if self.t_last_cmd is not None and self.t - self.t_last_cmd > th.timeout_s:
+            target = (0.0, 0.0, 0.0)
+            self.timed_out = True
+        elif self.t_last_cmd is None:
+            target = (0.0, 0.0, 0.0)
+        if th.lag_s > 0.0:
+            a = self.dt / (th.lag_s + self.dt)
+            self.tau_thrust = tuple(self.tau_thrust[i] + a * (target[i] - self.tau_thrust[i])
+                                    for i in range(3))
+        else:
+            self.tau_thrust = target
+        return self.tau_thrust
+
+    def _disturbance_ned(self):
+        dc = self.config.disturbance
+        if any(s > 0.0 for s in dc.gm_sigma):
+            a = math.exp(-self.dt / dc.gm_tau_s)
+            b = math.sqrt(1.0 - a * a)
+            for i in range(3):
+                self.gm[i] = a * self.gm[i] + b * dc.gm_sigma[i] * self._dist_n()
+        return tuple(dc.constant[i] + self.gm[i] for i in range(3))
+
+    # ------------------------------------------------------------------ the step
+    def measure(self):
+        """The measurement at the present time (call once per sample, before ``advance``)."""
+        return self.mocap.sample(self.t, self.state[:3], self.state[3:])
+
+    def advance(self):
+        """Integrate one sample with the thrust held over it."""
+        d = self.config.dynamics
+        tau = self._thrust()
+        wn = self._disturbance_ned()
+        psi = self.state[2]
+        c, s = math.cos(psi), math.sin(psi)
+        w_body = (c * wn[0] + s * wn[1], -s * wn[0] + c * wn[1], wn[2])
+        unc = (d.delta, d.sigma, d.rho)
+        h = self.dt / d.substeps
+        st = self.state
+        for _ in range(d.substeps):
+            st = self._step_fn(self.model, st, tau, h, unc, w_body)
+        self.state = (st[0], st[1], ssa(st[2]), st[3], st[4], st[5])
+        self.k += 1
+        self.t = self.k * self.dt
+        return self.state
+
+    @property
+    def eta(self):
+        return self.state[:3]
+
+    @property
+    def nu(self):
+        return self.state[3:]
+
+
+def simulate_open_loop(plant: Plant, tau_body, duration_s: float):
+    """Run the plant under a constant command; returns (measurements, final state)."""
+    n = int(round(duration_s / plant.dt))
+    meas = []
+    plant.command(tau_body, 0.0)
+    for _ in range(n):
+        m, _ = plant.measure()
+        meas.append(m)
+        plant.command(tau_body, plant.t)
+        plant.advance()
+    return meas, plant.state
+
+
+__all__ = ["BandPass", "Fault", "Measurement", "Mocap", "Plant", "ShapedNoise",
+           "simulate_open_loop", "rk4_step"]
