@@ -126,11 +126,11 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
         elif estimator_alive:
             est.set_applied_force(ctl.tau_applied)
             if meas is not None:
+                # In lockstep the watchdog is off: a drop-out answers nothing, the thrust is held
+                # and the estimator dead-reckons across the gap when the stream resumes.
                 r = est.step(t, _rt(meas.eta_ned))
-            else:
-                r = est.tick(t)
-            if r is not None:
-                e_out = (_rt(r.eta_ned), r.nu_body, r.mode)
+                if r.accepted or r.reason == "jump":
+                    e_out = (_rt(r.eta_ned), r.nu_body, r.mode)
         # 3-4: estimate -> target -> force
         if e_out is not None:
             eta_h, nu_h, mode = e_out

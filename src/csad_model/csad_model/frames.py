@@ -19,3 +19,9 @@ def quat_to_yaw(x: float, y: float, z: float, w: float) -> float:
 def roundtrip(psi: float) -> float:
     """What a heading becomes after a trip through a message."""
     return quat_to_yaw(*yaw_to_quat(psi))
+
+
+def ns_to_s(ns: int) -> float:
+    """Seconds from integer nanoseconds, exactly as a message stamp (sec, nanosec) converts."""
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return sec + nsec * 1e-9

@@ -15,6 +15,7 @@ import numpy as np
 
 import csad_model
 from csad_model import rk4_step, ssa
+from csad_model.frames import ns_to_s
 from csad_model.integrate import METHODS
 
 from .config import PlantConfig
@@ -224,7 +225,8 @@ class Plant:
         self.config = config
         d = config.dynamics
         self.model = model if model is not None else csad_model.load(d.vessel)
-        self.dt = 1.0 / d.rate_hz
+        self.dt_ns = int(round(1e9 / d.rate_hz))
+        self.dt = self.dt_ns * 1e-9
         self._step_fn = METHODS[d.method]
         ss = np.random.SeedSequence(config.seed)
         s_mocap, s_dist = ss.spawn(2)
@@ -303,7 +305,7 @@ class Plant:
             st = self._step_fn(self.model, st, tau, h, unc, w_body)
         self.state = (st[0], st[1], ssa(st[2]), st[3], st[4], st[5])
         self.k += 1
-        self.t = self.k * self.dt
+        self.t = ns_to_s(self.k * self.dt_ns)
         return self.state
 
     @property

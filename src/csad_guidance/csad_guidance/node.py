@@ -1,0 +1,97 @@
+"""``ros2 run csad_guidance four_corner``: the 4-corner target generator.
+
+Subscribes ``state/estimate``; answers every estimate with ``guidance/target`` stamped with the
+estimate's stamp (``joint_names[0]`` = ``leg:<k>``, ``leg:<k>:done`` when complete); publishes
+``guidance/leg`` (std_msgs/Int32) when the leg changes and ``guidance/complete``
+(std_msgs/Bool, latched). Services ``~/start``, ``~/stop``, ``~/reset`` (std_srvs/Trigger).
+The switching tolerance is evaluated on the estimated pose.
+"""
+from __future__ import annotations
+
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from std_msgs.msg import Bool, Int32
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from csad_common import diagnostics as dg
+from csad_common.msgs import finite, odom_to_state, stamp_to_s, target_msg
+from csad_common.params import ConfigParameters
+from csad_common.qos import DATA, DIAG, LATCHED
+from csad_common.spin import run as run_node
+
+from .core import Guidance, GuidanceConfig
+
+
+class GuidanceNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("guidance", **kwargs)
+        self.params = ConfigParameters(self, GuidanceConfig, on_change=self._on_change)
+        self.core = Guidance(self.params.config)
+        self.pub_target = self.create_publisher(MultiDOFJointTrajectory, "guidance/target", DATA)
+        self.pub_leg = self.create_publisher(Int32, "guidance/leg", LATCHED)
+        self.pub_done = self.create_publisher(Bool, "guidance/complete", LATCHED)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, DATA)
+        self.create_service(Trigger, "~/start", self._start)
+        self.create_service(Trigger, "~/stop", self._stop)
+        self.create_service(Trigger, "~/reset", self._reset)
+        self.refused = 0
+        self._leg = None
+        self._done = False
+        self.pub_done.publish(Bool(data=False))
+        self.create_timer(1.0, self._diagnostics)
+
+    def _on_change(self, new, old):
+        self.core = Guidance(new)
+
+    def _start(self, _req, resp):
+        self.core.start()
+        resp.success, resp.message = True, "4-corner test started"
+        return resp
+
+    def _stop(self, _req, resp):
+        self.core.stop()
+        resp.success, resp.message = True, "stopped: the target holds"
+        return resp
+
+    def _reset(self, _req, resp):
+        self.core.reset()
+        self._done = False
+        self.pub_done.publish(Bool(data=False))
+        resp.success, resp.message = True, "reset to the first leg"
+        return resp
+
+    def _on_estimate(self, msg: Odometry):
+        eta, _nu, _var = odom_to_state(msg)
+        if not finite(eta):
+            self.refused += 1
+            return
+        out = self.core.step(stamp_to_s(msg.header.stamp), eta)
+        label = f"leg:{out.leg}" + (":done" if out.done else "")
+        self.pub_target.publish(target_msg(out.eta, out.deta, out.ddeta, msg.header.stamp,
+                                           label))
+        if out.leg != self._leg:
+            self._leg = out.leg
+            self.pub_leg.publish(Int32(data=int(out.leg)))
+        if out.done and not self._done:
+            self._done = True
+            self.pub_done.publish(Bool(data=True))
+            self.get_logger().info("4-corner test complete")
+
+    def _diagnostics(self):
+        c = self.core
+        vals = {"leg": c.leg, "legs": c.n_legs, "done": c.done, "started": c.started,
+                "refused_nonfinite": self.refused, "goal": c.goal()}
+        self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
+            "csad/guidance", dg.OK, "complete" if c.done else f"leg {c.leg + 1} of {c.n_legs}",
+            vals)))
+
+
+def main(argv=None):
+    return run_node(GuidanceNode, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

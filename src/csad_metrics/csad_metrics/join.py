@@ -1,0 +1,152 @@
+"""Joining the graph's streams by stamp and feeding the metrics core (pure, no rclpy).
+
+The live node and ``evaluate`` (a recorded bag) both use :class:`MetricsJoin`, so they compute
+the same numbers from the same messages. A sample is complete when the estimate, the target and
+the applied force with its stamp are there (and the truth / governed reference when expected).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .core import LABELS, Metrics
+
+
+@dataclass
+class Sample:
+    eta: tuple | None = None
+    nu: tuple | None = None
+    target: tuple | None = None
+    leg: int = 0
+    done: bool = False
+    tau: tuple | None = None
+    truth: tuple | None = None          # (eta, nu)
+    reference: tuple | None = None
+
+
+@dataclass
+class MetricsJoin:
+    expect_truth: bool = False
+    expect_reference: bool = False
+    max_pending: int = 2000
+    target: Metrics = field(default_factory=Metrics)
+    truth: Metrics = field(default_factory=Metrics)
+    reference: Metrics = field(default_factory=Metrics)
+    pending: dict = field(default_factory=dict)
+    done: bool = False
+    done_ns: int | None = None
+    last_ns: int = -1
+    leg: int = 0
+    leg_switch_ns: list = field(default_factory=list)
+    rows: list = field(default_factory=list)
+    dropped: int = 0
+
+    def _get(self, ns) -> Sample:
+        s = self.pending.get(ns)
+        if s is None:
+            s = self.pending[ns] = Sample()
+            if len(self.pending) > self.max_pending:
+                oldest = min(self.pending)
+                del self.pending[oldest]
+                self.dropped += 1
+        return s
+
+    def add_estimate(self, ns, eta, nu):
+        if ns <= self.last_ns:
+            return []
+        s = self._get(ns)
+        s.eta, s.nu = eta, nu
+        return self._flush()
+
+    def add_target(self, ns, eta, leg, done):
+        if ns <= self.last_ns:
+            return []
+        s = self._get(ns)
+        s.target, s.leg, s.done = eta, leg, done
+        return self._flush()
+
+    def add_tau(self, ns, tau):
+        if ns <= self.last_ns:
+            return []
+        self._get(ns).tau = tau
+        return self._flush()
+
+    def add_truth(self, ns, eta, nu):
+        if ns <= self.last_ns:
+            return []
+        self._get(ns).truth = (eta, nu)
+        return self._flush()
+
+    def add_reference(self, ns, eta):
+        if ns <= self.last_ns:
+            return []
+        self._get(ns).reference = eta
+        return self._flush()
+
+    def _complete(self, s: Sample) -> bool:
+        return (s.eta is not None and s.target is not None and s.tau is not None
+                and (not self.expect_truth or s.truth is not None)
+                and (not self.expect_reference or s.reference is not None))
+
+    def _flush(self):
+        """Process complete samples in stamp order; returns the stamps processed."""
+        done = []
+        for ns in sorted(self.pending):
+            s = self.pending[ns]
+            if not self._complete(s):
+                # a later complete sample means this one will never complete (no answer)
+                later = [k for k in self.pending if k > ns and self._complete(self.pending[k])]
+                if later:
+                    del self.pending[ns]
+                    self.dropped += 1
+                    continue
+                break
+            del self.pending[ns]
+            self._process(ns, s)
+            done.append(ns)
+            if self.done:
+                break
+        return done
+
+    def _process(self, ns, s: Sample):
+        t = (ns // 1_000_000_000) + (ns % 1_000_000_000) * 1e-9
+        if s.leg != self.leg:
+            self.leg = s.leg
+            self.leg_switch_ns.append(ns)
+        self.target.update(t, s.eta, s.nu, s.target, s.tau, s.leg)
+        if s.truth is not None:
+            self.truth.update(t, s.truth[0], s.truth[1], s.target, s.tau, s.leg)
+        if s.reference is not None:
+            self.reference.update(t, s.eta, s.nu, s.reference, s.tau, s.leg)
+        self.last_ns = ns
+        self.rows.append((t, *self.target.vector(s.leg)))
+        if s.done:
+            self.done = True
+            self.done_ns = ns
+
+    def summary(self) -> dict:
+        out = {"completed": self.done,
+               "t_end_s": self.rows[-1][0] if self.rows else 0.0,
+               "leg_switch_s": [(n // 1_000_000_000) + (n % 1_000_000_000) * 1e-9
+                                for n in self.leg_switch_ns],
+               "metrics": self.target.summary()}
+        if self.truth.samples:
+            out["metrics_truth"] = self.truth.summary()
+        if self.reference.samples:
+            out["metrics_reference"] = self.reference.summary()
+        out["unanswered_samples"] = self.dropped
+        return out
+
+    def write(self, run_dir: str | Path, extra: dict | None = None):
+        run_dir = Path(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        summary = self.summary()
+        if extra:
+            summary.update(extra)
+        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        with open(run_dir / "metrics.csv", "w") as f:
+            f.write("t_s," + ",".join(LABELS) + "\n")
+            for r in self.rows:
+                f.write(",".join(repr(float(x)) for x in r) + "\n")
+        return summary

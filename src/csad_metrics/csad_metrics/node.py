@@ -1,0 +1,125 @@
+"""``ros2 run csad_metrics metrics``: live IAE / IAEW / IADC of the 4-corner test.
+
+Subscribes ``state/estimate``, ``guidance/target``, ``control/tau`` and, when enabled,
+``state/truth`` and ``guidance/reference``; joins them by stamp (csad_metrics.join) and
+publishes ``metrics`` (std_msgs/Float64MultiArray, labels e, iae, iaew, iadc, energy, leg in
+``layout.dim[0].label``). When the test completes (or ``max_time_s`` passes) it writes
+``summary.json`` and ``metrics.csv`` into ``run_dir`` and publishes ``metrics/complete``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from csad_common import diagnostics as dg
+from csad_common.msgs import odom_to_state, stamp_to_ns, target_from_msg, wrench_to_tau
+from csad_common.params import ConfigParameters
+from csad_common.qos import DATA, DIAG, LATCHED
+from csad_common.spin import run as run_node
+from csad_model.config import param
+
+from .config import MetricsConfig
+from .core import LABELS
+from .join import MetricsJoin
+
+
+@dataclass(frozen=True)
+class MetricsNodeConfig:
+    truth: bool = param(False, "also compute the metrics against the true pose (state/truth)")
+    reference: bool = param(False, "also against the governed reference (guidance/reference)")
+
+
+class MetricsNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("metrics", **kwargs)
+        self.params = ConfigParameters(self, MetricsConfig)
+        self.node_params = ConfigParameters(self, MetricsNodeConfig, prefix="node.")
+        npc = self.node_params.config
+        self.join = MetricsJoin(expect_truth=npc.truth, expect_reference=npc.reference)
+        self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
+        self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        self.create_subscription(Odometry, "state/estimate", self._on_est, DATA)
+        self.create_subscription(MultiDOFJointTrajectory, "guidance/target", self._on_tgt, DATA)
+        self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        if npc.truth:
+            self.create_subscription(Odometry, "state/truth", self._on_truth, DATA)
+        if npc.reference:
+            self.create_subscription(MultiDOFJointTrajectory, "guidance/reference",
+                                     self._on_ref, DATA)
+        self.finished = False
+        self.summary = None
+        self.n = 0
+        self.create_timer(1.0, self._diagnostics)
+
+    def _after(self, processed):
+        if not processed or self.finished:
+            return
+        self.n += len(processed)
+        if self.n % self.params.config.publish_every < len(processed):
+            self._publish()
+        t = self.join.rows[-1][0] if self.join.rows else 0.0
+        if self.join.done or t >= self.params.config.max_time_s:
+            self._finish()
+
+    def _publish(self):
+        m = Float64MultiArray()
+        m.layout.dim = [MultiArrayDimension(label=",".join(LABELS), size=len(LABELS),
+                                            stride=len(LABELS))]
+        m.data = [float(x) for x in self.join.target.vector(self.join.leg)]
+        self.pub.publish(m)
+
+    def _finish(self):
+        self.finished = True
+        self._publish()
+        run_dir = self.params.config.run_dir
+        if run_dir:
+            self.summary = self.join.write(run_dir)
+        else:
+            self.summary = self.join.summary()
+        tot = self.summary["metrics"]["total"]
+        self.get_logger().info(
+            f"test {'complete' if self.join.done else 'stopped (time limit)'}: IAE "
+            f"{tot['iae']:.2f}, IAEW {tot['iaew']:.2f}, IADC {tot['iadc']:.2f}")
+        self.pub_done.publish(Bool(data=True))
+
+    def _on_est(self, m):
+        eta, nu, _ = odom_to_state(m)
+        self._after(self.join.add_estimate(stamp_to_ns(m.header.stamp), eta, nu))
+
+    def _on_tgt(self, m):
+        eta, _d, _dd, leg, done = target_from_msg(m)
+        self._after(self.join.add_target(stamp_to_ns(m.header.stamp), eta, leg, done))
+
+    def _on_tau(self, m):
+        self._after(self.join.add_tau(stamp_to_ns(m.header.stamp), wrench_to_tau(m)))
+
+    def _on_truth(self, m):
+        eta, nu, _ = odom_to_state(m)
+        self._after(self.join.add_truth(stamp_to_ns(m.header.stamp), eta, nu))
+
+    def _on_ref(self, m):
+        eta, _d, _dd, _l, _done = target_from_msg(m)
+        self._after(self.join.add_reference(stamp_to_ns(m.header.stamp), eta))
+
+    def _diagnostics(self):
+        t = self.join.target.total
+        vals = {"samples": self.join.target.samples, "leg": self.join.leg, "iae": t.iae,
+                "iaew": t.iaew, "iadc": t.iadc, "unanswered": self.join.dropped,
+                "complete": self.finished}
+        self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
+            "csad/metrics", dg.OK, "complete" if self.finished else "recording", vals)))
+
+
+def main(argv=None):
+    return run_node(MetricsNode, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,246 @@
+"""``ros2 run csad_plant plant``: the noisy CSAD plant on the graph.
+
+Publishes ``/clock`` (lockstep), ``qualisys/pose``, ``state/truth``, ``sim/measurement`` (the
+thesis' noisy pose and velocity, when enabled), ``/diagnostics``; subscribes ``control/tau``;
+service ``~/reset`` (std_srvs/Trigger).
+
+Lockstep handshake (docs/LOCKSTEP.md): for sample k the plant publishes ``/clock`` = t_k, then
+the truth and the measurement stamped t_k, then spins until a ``control/tau`` stamped exactly t_k
+arrives (the answer to that measurement) or ``lockstep_timeout_s`` of wall time passes (a
+diagnostic error, the thrust is held). In a drop-out (no measurement) it waits for nothing and
+holds the thrust. Then it integrates to t_{k+1}. Every message carries the stamp of the sample it
+answers, so a run is reproducible and runs as fast as the graph answers.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import rclpy
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+
+from csad_common import diagnostics as dg
+from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
+                              wrench_to_tau)
+from csad_common.params import ConfigParameters
+from csad_common.qos import CLOCK, DATA, DIAG
+from csad_common.spin import run as run_node
+from csad_model.config import param
+
+from .config import PlantConfig
+from .core import Plant
+
+
+@dataclass(frozen=True)
+class PlantNodeConfig:
+    mode: str = param("lockstep", "lockstep (simulated time, waits for the graph) or realtime "
+                      "(wall clock)", choices=("lockstep", "realtime"))
+    lockstep_timeout_s: float = param(2.0, "wall time to wait for the answer to a sample (s)",
+                                      lo=0.001, hi=600.0)
+    lockstep_wait: str = param("on_pose", "wait for an answer to every sample with a "
+                               "measurement (on_pose) or to every sample (every_step, when the "
+                               "truth is the feedback)", choices=("on_pose", "every_step"))
+    startup_timeout_s: float = param(30.0, "wait this long for a control/tau publisher before "
+                                     "starting (s)", lo=0.0, hi=600.0)
+    run_time_s: float = param(0.0, "stop after this much simulated time; 0 = run until shut "
+                              "down (s)", lo=0.0, hi=1e7)
+    diagnostics_period_s: float = param(1.0, "period of the health status (s, simulated)",
+                                        lo=0.01, hi=60.0)
+
+
+class PlantNode(Node):
+    def __init__(self, **kwargs):
+        super().__init__("plant", **kwargs)
+        self.params = ConfigParameters(self, PlantConfig, on_change=self._on_change,
+                                       read_only=("dynamics.rate_hz",))
+        self.node_params = ConfigParameters(self, PlantNodeConfig, prefix="node.")
+        self.plant = Plant(self.params.config)
+        self.ns = self.plant.dt_ns
+        self.lockstep = self.node_params.config.mode == "lockstep"
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK) if self.lockstep else None
+        self.pub_pose = self.create_publisher(PoseStamped, "qualisys/pose", DATA)
+        self.pub_truth = self.create_publisher(Odometry, "state/truth", DATA)
+        self.pub_meas = self.create_publisher(Odometry, "sim/measurement", DATA)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        self.srv_reset = self.create_service(Trigger, "~/reset", self._on_reset)
+        self.awaited_ns: int | None = None
+        self.answered = False
+        self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
+                       "refused_nonfinite": 0, "refused_frame": 0, "faults": 0}
+        self.last_refusal = ""
+        self._next_diag_ns = 0
+        self._t_wall0 = time.perf_counter()
+        self._reset_requested = False
+        self.timer = None
+        if not self.lockstep:
+            self._t0_ns = self.get_clock().now().nanoseconds
+            self.timer = self.create_timer(self.plant.dt, self._realtime_step)
+        self.get_logger().info(
+            f"plant ready: {self.node_params.config.mode}, {1.0 / self.plant.dt:.0f} Hz, vessel "
+            f"{self.params.config.dynamics.vessel}, capture "
+            f"{self.params.config.mocap.capture_rate_hz:g} Hz, seed {self.params.config.seed}")
+
+    # ------------------------------------------------------------------ inputs
+    def _on_change(self, new, old):
+        if new.dynamics.rate_hz != old.dynamics.rate_hz:
+            raise ValueError("dynamics.rate_hz cannot change while running")
+
+    def _on_tau(self, msg: WrenchStamped):
+        tau = wrench_to_tau(msg)
+        if not finite(tau):
+            self.counts["refused_nonfinite"] += 1
+            self.last_refusal = f"non-finite thrust {tau}"
+            return
+        if msg.header.frame_id not in (BODY, ""):
+            self.counts["refused_frame"] += 1
+            self.last_refusal = f"thrust in frame '{msg.header.frame_id}', expected '{BODY}'"
+            return
+        stamp = stamp_to_ns(msg.header.stamp)
+        if self.lockstep:
+            if self.awaited_ns is not None and stamp == self.awaited_ns and not self.answered:
+                self.answered = True
+                self.counts["answers"] += 1
+                self.plant.command(tau, self.plant.t)
+            elif self.awaited_ns is None or stamp != self.awaited_ns:
+                # an answer to another sample: too late (or early); the thrust it carries is
+                # taken only if it is the newest command we have
+                self.counts["late_answers"] += 1
+                if self.awaited_ns is None or stamp > self._last_cmd_ns:
+                    self.plant.command(tau, self.plant.t)
+                    self._last_cmd_ns = stamp
+        else:
+            self.plant.command(tau, self.plant.t)
+            self.counts["answers"] += 1
+
+    _last_cmd_ns = -1
+
+    def _on_reset(self, _req, resp):
+        self._reset_requested = True
+        resp.success = True
+        resp.message = "plant reset to the initial pose at t = 0"
+        return resp
+
+    # ------------------------------------------------------------------ outputs
+    def _publish_sample(self, stamp):
+        p = self.plant
+        meas, started = p.measure()
+        self.pub_truth.publish(odom_msg(p.eta, p.nu, stamp))
+        for f in started:
+            self.counts["faults"] += 1
+            self.pub_diag.publish(dg.array(stamp, dg.status(
+                "csad/plant/fault", dg.WARN, f"{f.kind} injected", {
+                    "type": f.kind, "start_s": f.start_s, "duration_s": f.duration_s,
+                    "size_m": f.size_m, "scripted": f.scripted})))
+        if meas is not None:
+            self.pub_pose.publish(pose_msg(meas.eta_ned, stamp))
+            if meas.nu_body is not None:
+                self.pub_meas.publish(odom_msg(meas.eta_ned, meas.nu_body, stamp))
+        self.counts["samples"] += 1
+        return meas
+
+    def _health(self, stamp, t_ns):
+        if t_ns < self._next_diag_ns:
+            return
+        self._next_diag_ns = t_ns + int(self.node_params.config.diagnostics_period_s * 1e9)
+        c = self.counts
+        level, msg = dg.OK, "running"
+        if c["timeouts"]:
+            level, msg = dg.ERROR, f"{c['timeouts']} lockstep answers missing (timed out)"
+        elif self.plant.timed_out:
+            level, msg = dg.WARN, "no thrust command: thrust set to zero"
+        elif c["refused_nonfinite"] or c["refused_frame"]:
+            level, msg = dg.WARN, f"commands refused: {self.last_refusal}"
+        wall = time.perf_counter() - self._t_wall0
+        vals = dict(c, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
+                    thrust_timed_out=self.plant.timed_out, thrust=self.plant.tau_thrust,
+                    mode=self.node_params.config.mode)
+        self.pub_diag.publish(dg.array(stamp, dg.status("csad/plant", level, msg, vals)))
+
+    # ------------------------------------------------------------------ realtime
+    def _realtime_step(self):
+        now = self.get_clock().now()
+        stamp = now.to_msg()
+        self._publish_sample(stamp)
+        self._health(stamp, now.nanoseconds - self._t0_ns)
+        self.plant.advance()
+
+    # ------------------------------------------------------------------ lockstep
+    def _wait_for_graph(self, ex):
+        t_end = time.monotonic() + self.node_params.config.startup_timeout_s
+        while time.monotonic() < t_end and rclpy.ok():
+            if self.count_publishers("control/tau") > 0 and \
+                    self.count_subscribers("qualisys/pose") + \
+                    self.count_subscribers("sim/measurement") + \
+                    self.count_subscribers("state/truth") > 0:
+                break
+            ex.spin_once(timeout_sec=0.05)
+        # give the discovery of the remaining endpoints a moment
+        t_settle = time.monotonic() + 0.3
+        while time.monotonic() < t_settle and rclpy.ok():
+            ex.spin_once(timeout_sec=0.05)
+
+    def lockstep_step(self, ex):
+        """One lockstep sample: clock, truth, measurement, wait for the answer, integrate."""
+        cfg = self.node_params.config
+        if self._reset_requested:
+            self._reset_requested = False
+            self.plant.reset()
+            self._next_diag_ns = 0
+            self._last_cmd_ns = -1
+        t_ns = self.plant.k * self.ns
+        stamp = ns_to_stamp(t_ns)
+        clk = Clock()
+        clk.clock = stamp
+        self.pub_clock.publish(clk)
+        self.awaited_ns, self.answered = t_ns, False
+        meas = self._publish_sample(stamp)
+        expect = meas is not None or cfg.lockstep_wait == "every_step"
+        if expect:
+            deadline = time.monotonic() + cfg.lockstep_timeout_s
+            while not self.answered and rclpy.ok():
+                left = deadline - time.monotonic()
+                if left <= 0.0:
+                    self.counts["timeouts"] += 1
+                    if self.counts["timeouts"] in (1, 10, 100, 1000):
+                        self.get_logger().error(
+                            f"no control/tau for t = {t_ns * 1e-9:.2f} s within "
+                            f"{cfg.lockstep_timeout_s} s ({self.counts['timeouts']} so far): "
+                            "thrust held")
+                    break
+                ex.spin_once(timeout_sec=min(left, 0.1))
+        else:
+            ex.spin_once(timeout_sec=0.0)
+        self._last_cmd_ns = max(self._last_cmd_ns, t_ns)
+        self.awaited_ns = None
+        self._health(stamp, t_ns)
+        self.plant.advance()
+        return t_ns
+
+    def run(self, ex):
+        """The lockstep loop (realtime mode just spins)."""
+        if not self.lockstep:
+            ex.spin()
+            return 0
+        self._wait_for_graph(ex)
+        self._t_wall0 = time.perf_counter()
+        run_ns = int(self.node_params.config.run_time_s * 1e9)
+        while rclpy.ok():
+            if run_ns and self.plant.k * self.ns > run_ns:
+                break
+            self.lockstep_step(ex)
+        return 0
+
+
+def main(argv=None):
+    return run_node(PlantNode, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
