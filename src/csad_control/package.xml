@@ -3,7 +3,7 @@
 <package format="3">
   <name>csad_control</name>
   <version>0.1.0</version>
-  <description>The switchable NP-NV / NP-LV / L1 / I&I controller with MRS and command governor.</description>
+  <description>The switchable NP-NV / NP-LV / L1 / I&amp;I controller with MRS and command governor.</description>
   <maintainer email="csad-dp@example.org">csad-dp developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>

@@ -30,7 +30,10 @@ def run(node_factory, argv=None, *, executor=None) -> int:
         if callable(run_loop):
             code = run_loop(ex) or 0
         else:
-            ex.spin()
+            # spin_once in a loop: the wheels' EventsExecutor.spin() was seen to deliver
+            # nothing to a node with timers in another process, spin_once works
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         code = 0
     except Exception as exc:  # noqa: BLE001 - a node that cannot start says why

@@ -74,6 +74,8 @@ class GuidanceNode(Node):
                                            label))
         if out.leg != self._leg:
             self._leg = out.leg
+            self.get_logger().info(f"leg {out.leg + 1} of {self.core.n_legs} at t = "
+                                   f"{stamp_to_s(msg.header.stamp):.2f} s")
             self.pub_leg.publish(Int32(data=int(out.leg)))
         if out.done and not self._done:
             self._done = True

@@ -158,6 +158,9 @@ class PlantNode(Node):
         elif c["refused_nonfinite"] or c["refused_frame"]:
             level, msg = dg.WARN, f"commands refused: {self.last_refusal}"
         wall = time.perf_counter() - self._t_wall0
+        if self.lockstep and t_ns and t_ns % int(10e9) < self.ns:
+            self.get_logger().info(f"progress: t = {self.plant.t:.0f} s simulated, real-time "
+                                   f"factor {self.plant.t / wall if wall > 0 else 0.0:.1f}x")
         vals = dict(c, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
                     thrust_timed_out=self.plant.timed_out, thrust=self.plant.tau_thrust,
                     mode=self.node_params.config.mode)
@@ -226,7 +229,8 @@ class PlantNode(Node):
     def run(self, ex):
         """The lockstep loop (realtime mode just spins)."""
         if not self.lockstep:
-            ex.spin()
+            while rclpy.ok():
+                ex.spin_once(timeout_sec=0.1)
             return 0
         self._wait_for_graph(ex)
         self._t_wall0 = time.perf_counter()

@@ -1,0 +1,160 @@
+"""``ros2 run csad_metrics plot <bag or run dir> [more ...] [-o DIR]``: PNG figures.
+
+* ``path.png``: the 4-corner path (truth, or the estimate) with the ship's outline drawn along it
+  (as the thesis' Figs. 3.4 and 4.3; outline scaled down to 1/6 so the square stays readable),
+  the corners, every run on one figure;
+* ``errors.png``: pose errors per DOF against the target;
+* ``metrics.png``: the evolution of IAE, IAEW, IADC (Fig. 3.5);
+* ``inputs.png``: applied (and desired) control inputs (Fig. 3.6).
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from csad_common.bag import BagError
+
+from .runlog import load_run
+
+SHIP_L, SHIP_B = 2.578, 0.44
+
+
+def ship_outline(x, y, psi, scale):
+    """A drillship-like outline (bow pointed) at (x, y, psi) in NED, for a plot with East right
+    and North up: returns (east, north) arrays."""
+    L, B = SHIP_L * scale, SHIP_B * scale
+    pts = np.array([[0.5 * L, 0.0], [0.3 * L, 0.5 * B], [-0.5 * L, 0.5 * B],
+                    [-0.5 * L, -0.5 * B], [0.3 * L, -0.5 * B], [0.5 * L, 0.0]])
+    c, s = math.cos(psi), math.sin(psi)
+    north = x + c * pts[:, 0] - s * pts[:, 1]
+    east = y + s * pts[:, 0] + c * pts[:, 1]
+    return east, north
+
+
+def _t(ns):
+    return ns * 1e-9
+
+
+def plot_runs(runs, out_dir: Path, labels=None):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    out_dir.mkdir(parents=True, exist_ok=True)
+    labels = labels or [r.name for r in runs]
+    files = []
+    # path
+    fig, ax = plt.subplots(figsize=(7, 7))
+    for run, lab in zip(runs, labels):
+        key = "truth" if "truth" in run.series else "estimate"
+        t, v = run.get(key)
+        if not len(t):
+            continue
+        line, = ax.plot(v[:, 1], v[:, 0], lw=1.2, label=f"{lab} ({key})")
+        step = max(1, len(t) // 40)
+        for i in range(0, len(t), step):
+            e, n = ship_outline(v[i, 0], v[i, 1], v[i, 2], 1 / 6)
+            ax.plot(e, n, color=line.get_color(), lw=0.6, alpha=0.6)
+        tt, tv = run.get("target")
+        if len(tt):
+            ax.plot(tv[:, 1], tv[:, 0], "k+", ms=12, mew=1.5)
+    ax.set_xlabel("East y (m)")
+    ax.set_ylabel("North x (m)")
+    ax.set_title("4-corner test (ship outline scaled 1:6)")
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    files.append(out_dir / "path.png")
+    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    # errors
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for run, lab in zip(runs, labels):
+        te, ve = run.get("estimate")
+        tt, tv = run.get("target")
+        if not len(te) or not len(tt):
+            continue
+        idx = np.searchsorted(tt, te, side="right") - 1
+        ok = idx >= 0
+        err = ve[ok, :3] - tv[idx[ok], :3]
+        err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
+        for i, (a, name) in enumerate(zip(axs, ("x~ (m)", "y~ (m)", "psi~ (deg)"))):
+            a.plot(_t(te[ok]), np.degrees(err[:, i]) if i == 2 else err[:, i], lw=0.8,
+                   label=lab)
+            a.set_ylabel(name)
+            a.grid(True, alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    axs[0].set_title("Pose error against the target (estimated pose)")
+    files.append(out_dir / "errors.png")
+    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    # metrics
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for run, lab in zip(runs, labels):
+        rows = np.array(run.join.rows) if run.join and run.join.rows else None
+        if rows is None:
+            continue
+        for a, col, name in zip(axs, (2, 3, 4), ("IAE", "IAEW", "IADC")):
+            a.plot(rows[:, 0], rows[:, col], label=lab)
+            a.set_ylabel(name)
+            a.grid(True, alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    axs[0].set_title("Performance metrics (eqs. 2.89-2.91)")
+    files.append(out_dir / "metrics.png")
+    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    # inputs
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for run, lab in zip(runs, labels):
+        t, v = run.get("tau")
+        td, vd = run.get("tau_desired")
+        for i, (a, name) in enumerate(zip(axs, ("X (N)", "Y (N)", "N (N m)"))):
+            if len(td) and len(runs) == 1:
+                a.plot(_t(td), vd[:, i], lw=0.6, alpha=0.5, label=f"{lab} desired")
+            if len(t):
+                a.plot(_t(t), v[:, i], lw=0.9, label=f"{lab} applied")
+            a.set_ylabel(name)
+            a.grid(True, alpha=0.3)
+    axs[0].legend(fontsize=8)
+    axs[-1].set_xlabel("t (s)")
+    axs[0].set_title("Control inputs")
+    files.append(out_dir / "inputs.png")
+    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return files
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if "--ros-args" in argv:
+        argv = argv[:argv.index("--ros-args")]
+    ap = argparse.ArgumentParser(prog="plot", description="Plot recorded 4-corner runs.")
+    ap.add_argument("runs", nargs="+", help="bags or run directories")
+    ap.add_argument("-o", "--out", default=None, help="output directory (default: the first "
+                    "run directory, or ./plots)")
+    args = ap.parse_args(argv)
+    runs = []
+    for p in args.runs:
+        try:
+            r = load_run(Path(p))
+        except BagError as exc:
+            print(f"plot: {exc}", file=sys.stderr)
+            return 1
+        if r.error:
+            print(f"plot: warning: {r.error}", file=sys.stderr)
+        runs.append(r)
+    first = Path(args.runs[0])
+    out = Path(args.out) if args.out else (first if first.is_dir() and
+                                            (first / "summary.json").exists() else Path("plots"))
+    for f in plot_runs(runs, out):
+        print(f)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,135 @@
+"""``ros2 run csad_metrics record [-o DIR] [--topics T ...]``: record every topic of the run.
+
+Subscribes each topic it discovers (whatever its type: raw CDR, the type found by introspection
+of the graph, no per-type code) and streams it into a rosbag2 bag with MCAP storage
+(csad_common.bag). Every 0.25 s it finishes a chunk and rewrites metadata.yaml, so SIGKILL loses
+at most that much; SIGINT and SIGTERM close the bag cleanly with its summary and index.
+Messages are logged at the receive time of the recorder's clock (simulated time under
+``use_sim_time``), with the publish time kept from the message header where there is one.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from csad_common.bag import BagWriter, qos_dict
+from csad_common.spin import make_executor
+
+SKIP = ("/parameter_events", "/rosout")
+
+
+def message_class(type_name: str):
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class Recorder(Node):
+    def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, **kwargs):
+        super().__init__("recorder", **kwargs)
+        self.bag = BagWriter(out_dir)
+        self.only = set(topics) if topics else None
+        self.subs = {}
+        self.failed = {}
+        self.received = 0
+        self._discover()
+        self.create_timer(discovery_period_s, self._discover)
+        self.create_timer(0.25, self.bag.flush)
+        self.get_logger().info(f"recording to {out_dir}")
+
+    def _qos_for(self, topic):
+        infos = self.get_publishers_info_by_topic(topic)
+        latched = any(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                      for i in infos)
+        best_effort = infos and all(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+                                    for i in infos)
+        offered = [qos_dict("best_effort" if i.qos_profile.reliability ==
+                            ReliabilityPolicy.BEST_EFFORT else "reliable",
+                            "transient_local" if i.qos_profile.durability ==
+                            DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+                            i.qos_profile.depth or 1) for i in infos]
+        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+                         reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
+                         else ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                         else DurabilityPolicy.VOLATILE)
+        return qos, offered
+
+    def _discover(self):
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subs or topic in SKIP or topic in self.failed:
+                continue
+            if self.only is not None and topic not in self.only:
+                continue
+            type_name = types[0]
+            try:
+                cls = message_class(type_name)
+                qos, offered = self._qos_for(topic)
+                self.bag.add_topic(topic, type_name, offered)
+            except Exception as exc:  # noqa: BLE001 - a type we cannot load is reported, skipped
+                self.failed[topic] = str(exc)
+                self.get_logger().warning(f"cannot record {topic} ({type_name}): {exc}")
+                continue
+            self.subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._on_msg(t, data), qos, raw=True)
+
+    def _on_msg(self, topic, data: bytes):
+        now = self.get_clock().now().nanoseconds
+        self.bag.write(topic, now, data)
+        self.received += 1
+
+    def close(self):
+        self.bag.close()
+        self.get_logger().info(f"bag closed: {self.bag.count} messages on "
+                               f"{len(self.bag.topics)} topics")
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    user = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    ap = argparse.ArgumentParser(prog="record", description="Record every topic to a "
+                                 "rosbag2/MCAP bag.")
+    ap.add_argument("-o", "--output", default=None,
+                    help="bag directory (default: bags/run_<date>)")
+    ap.add_argument("--topics", nargs="*", default=None, help="only these topics")
+    args = ap.parse_args(user)
+    out = Path(args.output or f"bags/run_{datetime.now():%Y%m%d_%H%M%S}")
+    rclpy.init(args=[argv[0]] + ros_args)
+    stop = {"flag": False}
+
+    def on_signal(signum, _frame):
+        stop["flag"] = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    node = None
+    try:
+        node = Recorder(out)
+        ex = make_executor()
+        ex.add_node(node)
+        while not stop["flag"] and rclpy.ok():
+            ex.spin_once(timeout_sec=0.05)
+    except Exception as exc:  # noqa: BLE001
+        print(f"[recorder] fatal: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if node is not None:
+            t0 = time.monotonic()
+            node.close()
+            node.destroy_node()
+            print(f"[recorder] closed {out} in {time.monotonic() - t0:.2f} s", file=sys.stderr)
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,122 @@
+"""A recorded run read back from its bag: the time series the plots draw and the metrics
+``evaluate`` recomputes (with the same join and core as the live node)."""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from csad_common.bag import BagError, BagReader
+
+from .join import MetricsJoin
+
+TOPICS = {
+    "estimate": "state/estimate", "truth": "state/truth", "target": "guidance/target",
+    "tau": "control/tau", "tau_desired": "control/tau_desired",
+    "reference": "guidance/reference", "pose": "qualisys/pose",
+}
+
+
+def _deser(data, cls):
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(data, cls)
+
+
+@dataclass
+class RunLog:
+    name: str
+    series: dict = field(default_factory=dict)    # key -> (t_ns array, values array)
+    join: MetricsJoin | None = None
+    summary: dict | None = None                   # summary.json of the run, when present
+    error: str | None = None
+
+    def get(self, key):
+        return self.series.get(key, (np.zeros(0), np.zeros((0, 3))))
+
+
+def find_bag(path: Path) -> Path:
+    if (path / "metadata.yaml").is_file() or list(path.glob("*.mcap")):
+        return path
+    for sub in ("bag", "rosbag"):
+        if (path / sub).is_dir():
+            return path / sub
+    cands = [p for p in path.iterdir() if p.is_dir() and (p / "metadata.yaml").is_file()]
+    if cands:
+        return cands[0]
+    raise BagError(f"{path} is neither a bag nor a run directory with one")
+
+
+def load_run(path, *, namespace: str | None = None) -> RunLog:
+    """Read a bag (or a run directory holding ``bag/`` and ``summary.json``)."""
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from csad_common.msgs import odom_to_state, pose_to_eta, stamp_to_ns, target_from_msg, \
+        wrench_to_tau
+
+    path = Path(path)
+    summary = None
+    if path.is_dir() and (path / "summary.json").is_file():
+        summary = json.loads((path / "summary.json").read_text())
+    bag = find_bag(path) if path.is_dir() else path
+    reader = BagReader(bag)
+    msgs = list(reader.messages())
+    names = {m.topic for m in msgs}
+
+    def full(rel):
+        for cand in ([f"{namespace.rstrip('/')}/{rel}"] if namespace else []) + \
+                [f"/csad/{rel}", f"/{rel}"]:
+            if cand in names:
+                return cand
+        ends = [n for n in names if n.endswith("/" + rel)]
+        return ends[0] if ends else None
+
+    topics = {k: full(v) for k, v in TOPICS.items()}
+    if topics["estimate"] is None and topics["pose"] is None:
+        raise BagError(f"{bag}: no state/estimate or qualisys/pose topic (topics: "
+                       f"{', '.join(sorted(names)) or 'none'})")
+    by_topic = {v: k for k, v in topics.items() if v}
+    expect_truth = topics["truth"] is not None
+    expect_ref = topics["reference"] is not None
+    join = MetricsJoin(expect_truth=expect_truth, expect_reference=expect_ref)
+    acc = {k: ([], []) for k in TOPICS}
+    classes = {"estimate": Odometry, "truth": Odometry, "target": MultiDOFJointTrajectory,
+               "tau": WrenchStamped, "tau_desired": WrenchStamped,
+               "reference": MultiDOFJointTrajectory, "pose": PoseStamped}
+    for m in msgs:
+        key = by_topic.get(m.topic)
+        if key is None:
+            continue
+        msg = _deser(m.data, classes[key])
+        ns = stamp_to_ns(msg.header.stamp)
+        if key in ("estimate", "truth"):
+            eta, nu, _ = odom_to_state(msg)
+            acc[key][0].append(ns)
+            acc[key][1].append((*eta, *nu))
+            if key == "estimate":
+                join.add_estimate(ns, eta, nu)
+            else:
+                join.add_truth(ns, eta, nu)
+        elif key in ("target", "reference"):
+            eta, _d, _dd, leg, done = target_from_msg(msg)
+            acc[key][0].append(ns)
+            acc[key][1].append((*eta, leg))
+            if key == "target":
+                join.add_target(ns, eta, leg, done)
+            else:
+                join.add_reference(ns, eta)
+        elif key in ("tau", "tau_desired"):
+            tau = wrench_to_tau(msg)
+            acc[key][0].append(ns)
+            acc[key][1].append(tau)
+            if key == "tau":
+                join.add_tau(ns, tau)
+        elif key == "pose":
+            acc[key][0].append(ns)
+            acc[key][1].append(pose_to_eta(msg.pose))
+    series = {k: (np.array(t, dtype=np.int64), np.array(v, dtype=float))
+              for k, (t, v) in acc.items() if t}
+    return RunLog(name=path.name, series=series, join=join, summary=summary, error=reader.error)
