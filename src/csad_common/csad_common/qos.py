@@ -1,12 +1,13 @@
 """QoS profiles of the graph.
 
-Data topics are reliable and keep all: in lockstep every message counts, and nothing may be
-dropped by a slow subscriber (the recorder, the metrics); a slow reader slows the writer instead
-(seen: with KEEP_LAST 200 a loaded recorder lost messages). /diagnostics keeps the last few; the completion flag is latched.
+Data topics are reliable with a very deep history (100000 samples, about 15 min at 100 Hz):
+in lockstep every message counts and nothing may be dropped by a slow subscriber (the recorder,
+the metrics), which may lag and catch up. Seen here: KEEP_LAST 200 lost messages to a loaded
+recorder; KEEP_ALL made the plant's publish fail once the writer's history filled. /diagnostics keeps the last few; the completion flag is latched.
 """
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
-DATA = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100000,
                   reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 CLOCK = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)

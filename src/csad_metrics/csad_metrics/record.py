@@ -56,7 +56,7 @@ class Recorder(Node):
                             "transient_local" if i.qos_profile.durability ==
                             DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
                             i.qos_profile.depth or 1) for i in infos]
-        qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=1000,
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100000,
                          reliability=ReliabilityPolicy.BEST_EFFORT if best_effort
                          else ReliabilityPolicy.RELIABLE,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
@@ -111,6 +111,7 @@ def main(argv=None):
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     node = None
+    ex = None
     try:
         node = Recorder(out)
         ex = make_executor()
@@ -123,6 +124,13 @@ def main(argv=None):
     finally:
         if node is not None:
             t0 = time.monotonic()
+            # drain: take what is still queued (up to 1.5 s, until 0.3 s pass without data)
+            last, seen = time.monotonic(), node.received
+            while ex is not None and time.monotonic() - t0 < 1.5 and \
+                    time.monotonic() - last < 0.3:
+                ex.spin_once(timeout_sec=0.05)
+                if node.received != seen:
+                    last, seen = time.monotonic(), node.received
             node.close()
             node.destroy_node()
             print(f"[recorder] closed {out} in {time.monotonic() - t0:.2f} s", file=sys.stderr)

@@ -1,0 +1,110 @@
+"""Control laws: the scalar cores agree with the matrix form of the equations; MRS bounds."""
+import math
+
+import numpy as np
+import pytest
+
+import csad_model
+from csad_control import laws
+from csad_control.actuators import CommandGovernor, MagnitudeRateSaturation
+from csad_control.config import CGConfig, MRSConfig, NominalGains
+
+from reference import kinematics as ref_kinematics, nominal_tau as ref_nominal_tau
+
+MODEL = csad_model.load("lab2")
+G = NominalGains()
+
+
+def _random_state(rng):
+    eta = rng.uniform([-3, -3, -math.pi], [3, 3, math.pi])
+    nu = rng.normal(0.0, [0.2, 0.08, 0.08])
+    ref = rng.uniform([-3, -3, -math.pi], [3, 3, math.pi])
+    dref = rng.normal(0.0, [0.1, 0.1, 0.05])
+    ddref = rng.normal(0.0, [0.02, 0.02, 0.01])
+    return eta, nu, ref, dref, ddref
+
+
+@pytest.mark.parametrize("linear", [False, True])
+def test_scalar_nominal_law_matches_matrix_equations(linear):
+    rng = np.random.default_rng(7)
+    me = MODEL.m_entries()
+    for _ in range(300):
+        eta, nu, ref, dref, ddref = _random_state(rng)
+        z1, alpha, dalpha, _ = laws.kinematics(tuple(eta), tuple(nu), tuple(ref), tuple(dref),
+                                               tuple(ddref), G)
+        rz1, ralpha, rdalpha = ref_kinematics(MODEL, eta, nu, ref, dref, ddref, G)
+        assert np.allclose(z1, rz1, atol=1e-12)
+        assert np.allclose(alpha, ralpha, atol=1e-12)
+        assert np.allclose(dalpha, rdalpha, atol=1e-12)
+        tau, _ = laws.nominal_tau(MODEL, me, tuple(nu), alpha, dalpha, G, linear)
+        assert np.allclose(tau, ref_nominal_tau(MODEL, eta, nu, ref, dref, ddref, G, linear),
+                           atol=1e-9)
+
+
+def test_alpha_dot_is_the_time_derivative_of_alpha():
+    """alpha_dot of eq. (2.47)/(27) against a finite difference along a moving state."""
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        eta, nu, ref, dref, ddref = _random_state(rng)
+        nu_dot = rng.normal(0.0, 0.01, 3)
+        h = 1e-6
+
+        def at(t):
+            R = csad_model.rot(eta[2] + nu[2] * t)
+            e_t = eta + t * (R @ nu)     # first order is enough for a derivative at t = 0
+            e_t[2] = eta[2] + nu[2] * t
+            return laws.kinematics(tuple(e_t), tuple(nu + t * nu_dot), tuple(ref + t * dref),
+                                   tuple(dref + t * ddref), tuple(ddref), G)[1]
+        _, _, dalpha, _ = laws.kinematics(tuple(eta), tuple(nu), tuple(ref), tuple(dref),
+                                          tuple(ddref), G)
+        fd = (np.array(at(h)) - np.array(at(-h))) / (2 * h)
+        assert np.allclose(dalpha, fd, atol=1e-6)
+
+
+def test_mrs_never_leaves_bounds_for_random_inputs():
+    cfg = MRSConfig()
+    mrs = MagnitudeRateSaturation(cfg)
+    rng = np.random.default_rng(11)
+    dt = 0.01
+    prev = mrs.output
+    for _ in range(20000):
+        tau_c = tuple(rng.normal(0.0, 5.0, 3))
+        out = mrs.step(dt, tau_c)
+        for i in range(3):
+            assert abs(out[i]) <= cfg.sat_m[i] + 1e-12
+            assert abs(out[i] - prev[i]) <= cfg.sat_r[i] * dt + 1e-12
+        prev = out
+
+
+def test_mrs_tracks_a_slow_input():
+    cfg = MRSConfig()
+    mrs = MagnitudeRateSaturation(cfg)
+    dt = 0.01
+    worst = 0.0
+    for k in range(6000):
+        t = k * dt
+        tau_c = (0.8 * math.sin(0.1 * t), 0.5 * math.sin(0.07 * t), 0.3 * math.cos(0.05 * t))
+        out = mrs.step(dt, tau_c)
+        if t > 10.0:
+            worst = max(worst, max(abs(out[i] - tau_c[i]) for i in range(3)))
+    assert worst < 0.01
+
+
+def test_mrs_rate_factor_scales_the_rate_limit():
+    mrs = MagnitudeRateSaturation(MRSConfig(rate_factor=1.5))
+    out = mrs.step(0.01, (100.0, 100.0, 100.0))
+    assert out == pytest.approx((1.9 * 1.5 * 0.01, 1.1 * 1.5 * 0.01, 0.8 * 1.5 * 0.01))
+
+
+def test_governor_rates_cancel_the_cross_term():
+    """V0 + V1 cross terms: z0^T K_a R z1 (from V0) equals z1^T R^T K_a z0 (removed by q)."""
+    rng = np.random.default_rng(5)
+    cg = CommandGovernor(CGConfig())
+    for _ in range(100):
+        eta = rng.normal(0, 1, 3)
+        cg.eta_i = tuple(rng.normal(0, 1, 3))
+        eta_t = tuple(rng.normal(0, 1, 3))
+        d_i, dd_i, q, dq = cg.rates(tuple(eta), (0.0, 0.0, 0.0), (eta_t, (0, 0, 0), (0, 0, 0)))
+        z0 = np.array(cg.eta_i) - np.array(eta_t)
+        z0[2] = csad_model.ssa(z0[2])
+        assert np.allclose(q, np.array(CGConfig().K_a) * z0)
