@@ -79,6 +79,7 @@ start() {  # name, then the ros2 run arguments
 }
 stop_all() {
   local order=(plant estimator controller guidance metrics recorder)
+  [ -n "${PIDS[plant]:-}" ] && kill -INT -- "-${PIDS[plant]}" 2>/dev/null && sleep 0.5
   for n in "${order[@]}"; do
     [ -n "${PIDS[$n]:-}" ] && kill -INT -- "-${PIDS[$n]}" 2>/dev/null || true
   done

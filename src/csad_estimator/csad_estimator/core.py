@@ -100,6 +100,8 @@ class PoseEstimator:
         self.dr_since: float | None = None
         self.recover_left = 0
         self.tau_body = (0.0, 0.0, 0.0)
+        self._nu_out = None
+        self._t_out = None
         self._init_state()
 
     def set_applied_force(self, tau_body):
@@ -279,8 +281,19 @@ class PoseEstimator:
     def _estimate(self, t_s, accepted=True, reason=""):
         e = self.eta_hat_u
         dr = 0.0 if self.dr_since is None else max(0.0, t_s - self.dr_since)
-        return Estimate(t_s, (e[0], e[1], ssa(e[2])), tuple(self.nu_hat), self.mode, accepted,
-                        reason, dr)
+        nu = tuple(self.nu_hat)
+        if self.config.kind != "plain":
+            # The published velocity never changes faster than the acceleration limits, also
+            # when the state is rewound at a freeze or re-initialised at a recovery.
+            if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
+                scale = (t_s - self._t_out) / 0.01
+                lim = self.config.accel_limit
+                nu = tuple(self._nu_out[i] + min(max(nu[i] - self._nu_out[i], -lim[i] * scale),
+                                                 lim[i] * scale) for i in range(3))
+            elif self._nu_out is not None and self._t_out is not None:
+                nu = self._nu_out
+            self._nu_out, self._t_out = nu, t_s
+        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, self.mode, accepted, reason, dr)
 
     def diagnostics(self) -> dict:
         d = self.counters.as_dict()

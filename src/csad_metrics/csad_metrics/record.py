@@ -24,7 +24,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from csad_common.bag import BagWriter, qos_dict
 from csad_common.spin import make_executor
 
-SKIP = ("/parameter_events", "/rosout")
+SKIP = ("/parameter_events", "/rosout", "/recorder/progress")
 
 
 def message_class(type_name: str):
@@ -40,8 +40,15 @@ class Recorder(Node):
         self.subs = {}
         self.failed = {}
         self.received = 0
+        # progress for the lockstep plant: the newest /clock recorded, so that a plant can wait
+        # for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
+        from rosgraph_msgs.msg import Clock
+        self._clock_cls = Clock
+        self.last_clock = None
+        self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         self._discover()
         self.create_timer(discovery_period_s, self._discover)
+        self.create_timer(0.05, self._progress)
         self.create_timer(0.25, self.bag.flush)
         self.get_logger().info(f"recording to {out_dir}")
 
@@ -85,6 +92,15 @@ class Recorder(Node):
         now = self.get_clock().now().nanoseconds
         self.bag.write(topic, now, data)
         self.received += 1
+        if topic == "/clock":
+            self.last_clock = data
+            if self.received % 50 == 0:
+                self._progress()
+
+    def _progress(self):
+        if self.last_clock is not None:
+            from rclpy.serialization import deserialize_message
+            self.pub_progress.publish(deserialize_message(self.last_clock, self._clock_cls))
 
     def close(self):
         self.bag.close()

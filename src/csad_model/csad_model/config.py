@@ -31,7 +31,7 @@ def param(default, description: str, *, lo: float | None = None, hi: float | Non
     """A dataclass field with a description, an optional range [lo, hi] and choices."""
     if isinstance(default, list):
         default = tuple(default)
-    if isinstance(default, tuple) and length is None:
+    if isinstance(default, tuple) and default and length is None:
         length = len(default)
     meta = {"description": description, "lo": lo, "hi": hi, "choices": choices,
             "length": length, "lo_open": lo_open}

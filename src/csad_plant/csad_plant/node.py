@@ -52,6 +52,9 @@ class PlantNodeConfig:
                               "down (s)", lo=0.0, hi=1e7)
     diagnostics_period_s: float = param(1.0, "period of the health status (s, simulated)",
                                         lo=0.01, hi=60.0)
+    max_recorder_lag_s: float = param(2.0, "in lockstep, wait while a recorder "
+                                      "(/recorder/progress) is further behind than this (s, "
+                                      "simulated); 0 = never wait", lo=0.0, hi=3600.0)
 
 
 class PlantNode(Node):
@@ -70,10 +73,14 @@ class PlantNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
         self.srv_reset = self.create_service(Trigger, "~/reset", self._on_reset)
+        self.recorder_ns = None
+        self.sub_rec = self.create_subscription(Clock, "/recorder/progress",
+                                                self._on_recorder, 10)
         self.awaited_ns: int | None = None
         self.answered = False
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
-                       "refused_nonfinite": 0, "refused_frame": 0, "faults": 0}
+                       "refused_nonfinite": 0, "refused_frame": 0, "faults": 0,
+                       "recorder_waits": 0}
         self.last_refusal = ""
         self._next_diag_ns = 0
         self._t_wall0 = time.perf_counter()
@@ -120,6 +127,18 @@ class PlantNode(Node):
             self.counts["answers"] += 1
 
     _last_cmd_ns = -1
+
+    def _on_recorder(self, msg):
+        self.recorder_ns = stamp_to_ns(msg.clock)
+
+    def _wait_for_recorder(self, ex, t_ns):
+        lag_ns = int(self.node_params.config.max_recorder_lag_s * 1e9)
+        if not lag_ns or self.recorder_ns is None:
+            return
+        deadline = time.monotonic() + 10.0
+        while rclpy.ok() and t_ns - self.recorder_ns > lag_ns and time.monotonic() < deadline:
+            ex.spin_once(timeout_sec=0.05)
+            self.counts["recorder_waits"] += 1
 
     def _on_reset(self, _req, resp):
         self._reset_requested = True
@@ -198,6 +217,7 @@ class PlantNode(Node):
             self._next_diag_ns = 0
             self._last_cmd_ns = -1
         t_ns = self.plant.k * self.ns
+        self._wait_for_recorder(ex, t_ns)
         stamp = ns_to_stamp(t_ns)
         clk = Clock()
         clk.clock = stamp

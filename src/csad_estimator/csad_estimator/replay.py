@@ -1,0 +1,221 @@
+"""``ros2 run csad_estimator replay <bag> [--out <bag>] [--live [--rate R]] [options]``
+
+Offline (default): the bag's ``qualisys/pose`` (and ``control/tau``, for the observer) go
+through the estimator core in stamp order, deterministically; ``--out`` writes a bag with the
+input, ``state/estimate`` and ``/diagnostics`` (one a second). Live (``--live``): the bag's
+messages are published on the graph at the recorded pace, or R times faster, to drive the
+estimator node. Both print a summary: samples, freezes detected, jumps refused, time in dead
+reckoning, the largest velocity change per sample. A corrupt or truncated bag is replayed as far
+as it is readable, with a clear error; a bag without the pose topic is refused.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from csad_common.bag import BagError, BagReader, BagWriter, qos_dict
+from csad_model.config import build
+
+from .config import EstimatorConfig
+from .core import make_estimator
+
+POSE = "qualisys/pose"
+TAU = "control/tau"
+
+
+@dataclass
+class ReplayResult:
+    samples: int = 0
+    estimates: list = field(default_factory=list)      # (t_s, eta, nu, mode)
+    diagnostics: dict = field(default_factory=dict)
+    error: str | None = None
+    wall_s: float = 0.0
+
+    def summary(self) -> str:
+        d = self.diagnostics
+        dn = d.get("max_dnu_per_sample", [0, 0, 0])
+        lines = [f"samples: {d.get('samples', 0)} ({self.samples} pose messages read)",
+                 f"freezes detected: {d.get('freezes', 0)}",
+                 f"jumps refused: {d.get('jumps_refused', 0)} (accepted after persisting: "
+                 f"{d.get('jumps_accepted', 0)})",
+                 f"silences: {d.get('silences', 0)}, lost: {d.get('lost', 0)}",
+                 f"time in dead reckoning: {d.get('dead_reckoning_s', 0.0):.2f} s",
+                 f"largest velocity change per sample: surge {dn[0]:.5f} m/s, sway "
+                 f"{dn[1]:.5f} m/s, yaw {dn[2]:.5f} rad/s",
+                 f"refused: {d.get('refused_nonfinite', 0)} non-finite, "
+                 f"{d.get('refused_old_stamp', 0)} old stamps, "
+                 f"{d.get('refused_duplicate_stamp', 0)} duplicate stamps",
+                 f"replayed in {self.wall_s:.2f} s"]
+        if self.error:
+            lines.append(f"ERROR: {self.error}")
+        return "\n".join(lines)
+
+
+def _find(topics, rel):
+    for t in topics:
+        if t == "/" + rel or t.endswith("/" + rel):
+            return t
+    return None
+
+
+def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from csad_common import diagnostics as dg
+    from csad_common.msgs import odom_msg, pose_to_eta, s_to_stamp, stamp_to_s, wrench_to_tau
+
+    from .node import variances
+
+    reader = BagReader(bag)
+    t0 = time.perf_counter()
+    msgs = list(reader.messages())
+    topics = {m.topic for m in msgs}
+    pose_topic = _find(topics, POSE)
+    if pose_topic is None:
+        raise BagError(f"{bag}: no {POSE} topic (topics: {', '.join(sorted(topics)) or 'none'})"
+                       + (f"; {reader.error}" if reader.error else ""))
+    tau_topic = _find(topics, TAU)
+    ns_prefix = pose_topic[: -len(POSE)].rstrip("/")
+    est_topic = f"{ns_prefix}/state/estimate"
+    core = make_estimator(config)
+    res = ReplayResult(error=reader.error)
+    writer = None
+    if out is not None:
+        writer = BagWriter(out)
+        writer.add_topic(pose_topic, "geometry_msgs/msg/PoseStamped", [qos_dict()])
+        writer.add_topic(est_topic, "nav_msgs/msg/Odometry", [qos_dict()])
+        writer.add_topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", [qos_dict()])
+        if tau_topic:
+            writer.add_topic(tau_topic, "geometry_msgs/msg/WrenchStamped", [qos_dict()])
+    next_diag = None
+    from csad_common import cdr
+    from csad_model.frames import quat_to_yaw
+
+    def pose_of(data):
+        try:
+            sec, nsec, x, y, _z, qx, qy, qz, qw = cdr.pose_stamped(data)
+        except ValueError:
+            p = deserialize_message(data, PoseStamped)
+            return stamp_to_s(p.header.stamp), pose_to_eta(p.pose), p.header.stamp
+        return sec + nsec * 1e-9, (x, y, quat_to_yaw(qx, qy, qz, qw)), (sec, nsec)
+
+    def tau_of(data):
+        try:
+            _s, _n, fx, fy, _fz, _tx, _ty, tz = cdr.wrench_stamped(data)
+            return (fx, fy, tz)
+        except ValueError:
+            return wrench_to_tau(deserialize_message(data, WrenchStamped))
+
+    for m in msgs:
+        if m.topic == tau_topic:
+            core.set_applied_force(tau_of(m.data))
+            if writer:
+                writer.write(m.topic, m.t_ns, m.data)
+            continue
+        if m.topic != pose_topic:
+            continue
+        t, eta, stamp = pose_of(m.data)
+        res.samples += 1
+        est = core.step(t, eta)
+        if writer:
+            writer.write(m.topic, m.t_ns, m.data)
+        if not (est.accepted or est.reason == "jump"):
+            continue
+        res.estimates.append((t, est.eta_ned, est.nu_body, est.mode))
+        if writer:
+            pv, tv = variances(est)
+            if isinstance(stamp, tuple):
+                from builtin_interfaces.msg import Time
+                stamp = Time(sec=stamp[0], nanosec=stamp[1])
+            writer.write(est_topic, m.t_ns, serialize_message(
+                odom_msg(est.eta_ned, est.nu_body, stamp, pv, tv)))
+            if next_diag is None or t >= next_diag:
+                next_diag = t + 1.0
+                d = core.diagnostics()
+                writer.write("/diagnostics", m.t_ns, serialize_message(dg.array(
+                    s_to_stamp(t), dg.status("csad/estimator", dg.OK, f"mode {d['mode']}", d))))
+    if writer:
+        writer.close()
+    res.diagnostics = core.diagnostics()
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+def replay_live(bag, rate: float = 1.0, namespace: str | None = None) -> int:
+    """Publish the bag's messages on the graph at the recorded pace times ``rate``."""
+    import importlib
+
+    import rclpy
+
+    from csad_common.qos import DATA
+    reader = BagReader(bag)
+    msgs = list(reader.messages())
+    if reader.error:
+        print(f"replay: warning: {reader.error}", file=sys.stderr)
+    if not msgs:
+        raise BagError(f"{bag}: no messages")
+    rclpy.init()
+    node = rclpy.create_node("replay")
+    pubs = {}
+    for m in msgs:
+        if m.topic not in pubs and m.type:
+            pkg, kind, name = m.type.split("/")
+            cls = getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+            topic = m.topic if namespace is None else f"{namespace}/{m.topic.split('/')[-2]}/" \
+                f"{m.topic.split('/')[-1]}"
+            pubs[m.topic] = node.create_publisher(cls, topic, DATA)
+    time.sleep(1.0)      # discovery
+    t_bag0, t_wall0 = msgs[0].t_ns, time.monotonic()
+    n = 0
+    try:
+        for m in msgs:
+            due = t_wall0 + (m.t_ns - t_bag0) * 1e-9 / rate
+            delay = due - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            pubs[m.topic].publish(m.data)
+            n += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    print(f"published {n} messages on {len(pubs)} topics in "
+          f"{time.monotonic() - t_wall0:.1f} s (rate {rate:g}x)")
+    return 0
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if "--ros-args" in argv:
+        argv = argv[:argv.index("--ros-args")]
+    ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[1])
+    ap.add_argument("bag")
+    ap.add_argument("--out", default=None, help="output bag (offline)")
+    ap.add_argument("--live", action="store_true", help="publish on the graph instead")
+    ap.add_argument("--rate", type=float, default=1.0, help="live: R times the recorded pace")
+    ap.add_argument("--kind", default="thesis", help="estimator: thesis, observer or plain")
+    ap.add_argument("--capture-rate", type=float, default=50.0,
+                    help="capture rate behind the stream (Hz); 50 for the 2017 logs")
+    args = ap.parse_args(argv)
+    try:
+        if args.live:
+            if args.rate <= 0:
+                print("replay: --rate must be positive", file=sys.stderr)
+                return 2
+            return replay_live(args.bag, args.rate)
+        cfg = build(EstimatorConfig, {"kind": args.kind, "capture_rate_hz": args.capture_rate})
+        res = replay_offline(Path(args.bag), cfg, Path(args.out) if args.out else None)
+    except BagError as exc:
+        print(f"replay: {exc}", file=sys.stderr)
+        return 1
+    print(res.summary())
+    return 1 if res.error else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,162 @@
+"""csad_plant core: reproducibility, open-loop steady state, faults with their statistics."""
+import math
+
+import numpy as np
+import pytest
+
+import csad_model
+from csad_model.config import build
+from csad_plant.config import PlantConfig
+from csad_plant.core import Plant, simulate_open_loop
+
+
+def plant(**kw):
+    return Plant(build(PlantConfig, kw))
+
+
+def stream(p, n, tau=(1.0, 0.5, 0.2)):
+    out = []
+    p.command(tau, 0.0)
+    for _ in range(n):
+        m, _ = p.measure()
+        out.append(None if m is None else m.eta_ned)
+        p.command(tau, p.t)
+        p.advance()
+    return out
+
+
+def test_same_seed_same_inputs_bit_identical_stream():
+    faults = {"freeze_rate": 0.5, "jump_rate": 0.5, "dropout_rate": 0.5}
+    a = stream(plant(seed=4, mocap={"faults": faults}), 3000)
+    b = stream(plant(seed=4, mocap={"faults": faults}), 3000)
+    c = stream(plant(seed=5, mocap={"faults": faults}), 3000)
+    assert a == b
+    assert a != c
+
+
+def test_open_loop_constant_thrust_reaches_the_model_steady_state():
+    p = plant(mocap={"noise_enabled": False}, thrusters={"limit": (0.0, 0.0, 0.0)})
+    tau = (3.436, 0.0, 0.0)
+    _, state = simulate_open_loop(p, tau, 120.0)
+    model = csad_model.load("lab2")
+    # the steady state of the model: C(nu) nu + D(nu) nu = tau
+    assert np.allclose(model.steady_thrust(state[3:]), tau, atol=2e-3)
+    assert state[3] == pytest.approx(0.4142, rel=0.005)
+
+
+def test_thrust_limit_and_uncertainty_rho():
+    p = plant(mocap={"noise_enabled": False}, dynamics={"rho": 0.8})
+    _, state = simulate_open_loop(p, (10.0, 0.0, 0.0), 120.0)     # limited to 3.436 N
+    model = csad_model.load("lab2")
+    assert np.allclose(model.steady_thrust(state[3:])[0], 0.8 * 3.436, atol=2e-3)
+
+
+def test_no_command_for_the_timeout_sets_thrust_to_zero():
+    p = plant(mocap={"noise_enabled": False}, thrusters={"timeout_s": 0.5})
+    p.command((1.0, 0.0, 0.0), 0.0)
+    for _ in range(30):
+        p.measure()
+        p.advance()
+    assert p.tau_thrust == (1.0, 0.0, 0.0) and not p.timed_out
+    for _ in range(30):
+        p.measure()
+        p.advance()
+    assert p.tau_thrust == (0.0, 0.0, 0.0) and p.timed_out
+
+
+def test_non_finite_command_refused_and_last_valid_held():
+    p = plant()
+    p.command((1.0, 0.0, 0.0), 0.0)
+    with pytest.raises(ValueError, match="non-finite"):
+        p.command((float("nan"), 0.0, 0.0), 0.01)
+    assert p.tau_cmd == (1.0, 0.0, 0.0)
+
+
+def _runs(values):
+    """Lengths of runs of identical consecutive values (None breaks a run)."""
+    runs, n = [], 1
+    for a, b in zip(values, values[1:]):
+        if a is not None and a == b:
+            n += 1
+        else:
+            runs.append(n)
+            n = 1
+    runs.append(n)
+    return runs
+
+
+@pytest.mark.parametrize("rate", [20.0, 50.0])
+def test_sample_and_hold_at_the_capture_rate(rate):
+    s = stream(plant(mocap={"capture_rate_hz": rate}), 2000)
+    runs = _runs(s)
+    assert max(runs) == round(100 / rate) and min(runs[1:-1]) == round(100 / rate)
+
+
+def test_no_fault_when_none_configured():
+    p = plant(mocap={"capture_rate_hz": 100.0})
+    s = stream(p, 20000)
+    assert all(m is not None for m in s)
+    assert max(_runs(s)) == 1
+    assert p.mocap.counts == {"freeze": 0, "jump": 0, "dropout": 0}
+
+
+def test_freezes_appear_with_the_configured_rate_and_lengths():
+    p = plant(mocap={"capture_rate_hz": 100.0, "faults": {
+        "freeze_rate": 0.2, "freeze_min_s": 0.1, "freeze_max_s": 3.0}})
+    s = stream(p, 100000)                                # 1000 s
+    n = p.mocap.counts["freeze"]
+    # Poisson at 0.2/s while not frozen: 1000 s / (5 s + 1.55 s mean freeze) = 153 expected
+    assert 120 < n < 190
+    long_runs = [r for r in _runs(s) if r > 1]
+    assert min(long_runs) >= 10 and max(long_runs) <= 301
+    assert np.mean(long_runs) == pytest.approx(155, rel=0.15)   # mean of U(0.1, 3) s at 100 Hz
+
+
+def test_jumps_have_the_configured_size_and_last_one_capture_frame():
+    p = plant(mocap={"capture_rate_hz": 100.0, "noise_enabled": False,
+                     "faults": {"jump_rate": 0.5, "jump_size_m": 0.02}})
+    s = stream(p, 20000, tau=(0.0, 0.0, 0.0))
+    pos = np.array(s)[:, :2]
+    dev = np.linalg.norm(pos - pos[0], axis=1)
+    jumped = dev > 1e-9
+    assert np.sum(jumped) == p.mocap.counts["jump"] > 50
+    assert np.allclose(dev[jumped], 0.02)
+
+
+def test_dropouts_send_nothing():
+    p = plant(mocap={"faults": {"dropout_rate": 0.5, "dropout_min_s": 0.1,
+                                "dropout_max_s": 0.2}})
+    s = stream(p, 20000)
+    missing = sum(m is None for m in s)
+    assert missing == p.mocap.dropped > 0
+    assert p.mocap.counts["dropout"] > 50
+
+
+def test_scripted_faults_at_given_times():
+    p = plant(mocap={"capture_rate_hz": 100.0, "noise_enabled": False, "faults": {
+        "scripted": (1, 2.0, 0.5, 0.0, 3, 5.0, 0.3, 0.0)}})
+    s = stream(p, 800)
+    assert s[200] == s[249] and s[249] != s[250]          # frozen 2.0 .. 2.5 s
+    assert all(m is None for m in s[500:530]) and s[530] is not None
+
+
+def test_noise_is_band_passed_near_20_hz_and_y_noisier_than_x():
+    p = plant(mocap={"capture_rate_hz": 100.0,
+                     "noise": {"pos_added": (0.0, 0.0, 0.0)}})
+    s = np.array(stream(p, 2 ** 14, tau=(0.0, 0.0, 0.0)))
+    n = s[:, :2] - s[0, :2]
+    n -= n.mean(axis=0)
+    spec = np.abs(np.fft.rfft(n[:, 0])) ** 2
+    f = np.fft.rfftfreq(len(n), 0.01)
+    assert 15.0 < f[np.argmax(spec)] < 25.0
+    assert n[:, 1].std() > 1.5 * n[:, 0].std()
+
+
+def test_invalid_configuration_is_refused_with_a_reason():
+    from csad_model.config import ConfigError
+    with pytest.raises(ConfigError, match="freeze_min_s .* must not exceed freeze_max_s"):
+        build(PlantConfig, {"mocap": {"faults": {"freeze_min_s": 2.0, "freeze_max_s": 1.0}}})
+    with pytest.raises(ConfigError, match="delta: .* out of range"):
+        build(PlantConfig, {"dynamics": {"delta": -1.0}})
+    with pytest.raises(ConfigError, match="unknown parameter"):
+        build(PlantConfig, {"dynamics": {"detla": 1.0}})
