@@ -69,18 +69,18 @@ def _rt(eta):
 
 def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: str | None = None,
         seed: int | None = None, max_time_s: float | None = None, log: bool = True,
-        progress=None, hooks=None) -> RunResult:
+        progress=None, hooks=None, overrides: dict | None = None) -> RunResult:
     """Run the full 4-corner test offline and return its metrics and log.
 
     ``hooks`` maps a sample index to a callable ``f(k, parts)`` run before that sample (for
     tests: switch laws, kill the estimator, ...). ``progress(t_s, leg)`` is called each second.
     """
-    overrides = {}
+    overrides = {k: dict(v) for k, v in (overrides or {}).items()}
     if law is not None or handling is not None:
-        overrides["controller"] = {k: v for k, v in (("law", law), ("handling", handling))
-                                   if v is not None}
+        overrides.setdefault("controller", {}).update(
+            {k: v for k, v in (("law", law), ("handling", handling)) if v is not None})
     if seed is not None:
-        overrides["plant"] = {"seed": int(seed)}
+        overrides.setdefault("plant", {})["seed"] = int(seed)
     prof = profile if isinstance(profile, Profile) else load_profile(profile, **overrides)
     if isinstance(profile, Profile) and overrides:
         prof = load_profile(str(profile.path), **overrides)

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.reader import NonSeekingReader
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from .msgdefs import definition, type_hash
@@ -216,12 +217,22 @@ class BagReader:
             if head != b"\x89MCAP0\r\n":
                 raise BagError(f"{self.file} is not an MCAP file (bad magic bytes)")
             f.seek(0)
-            reader = NonSeekingReader(f, validate_crcs=True)
+            # stream the records in file order (a truncated file yields what precedes the cut)
+            schemas, channels = {}, {}
             try:
-                for schema, channel, message in reader.iter_messages(topics=topics):
-                    self.count += 1
-                    yield BagMessage(channel.topic, schema.name if schema else "",
-                                     message.log_time, message.data)
+                for rec in StreamReader(f, skip_magic=False, emit_chunks=False).records:
+                    if isinstance(rec, Schema):
+                        schemas[rec.id] = rec
+                    elif isinstance(rec, Channel):
+                        channels[rec.id] = rec
+                    elif isinstance(rec, Message):
+                        ch = channels.get(rec.channel_id)
+                        if ch is None or (topics is not None and ch.topic not in topics):
+                            continue
+                        sch = schemas.get(ch.schema_id)
+                        self.count += 1
+                        yield BagMessage(ch.topic, sch.name if sch else "", rec.log_time,
+                                         rec.data)
             except (McapError, EOFError, ValueError, OSError, Exception) as exc:  # noqa: BLE001
                 self.error = (f"{self.file.name} is truncated or corrupt after {self.count} "
                               f"messages ({type(exc).__name__}: {exc})")

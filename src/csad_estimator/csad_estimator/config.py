@@ -42,8 +42,17 @@ class EstimatorConfig:
     variance_window: int = param(200, "samples in the variance test window", lo=10, hi=100000)
     variance_limit_m: float = param(0.005, "innovation std above this fails the variance test "
                                     "(m)", lo=0.0, lo_open=True)
-    recovery_samples: int = param(20, "samples in 'recovering' after a freeze or silence",
+    recovery_samples: int = param(20, "samples in 'recovering' after a freeze or silence "
+                                  "(at least; it lasts until the pose has caught up)",
                                   lo=0, hi=10000)
+    recovery_rate: tuple = param((0.05, 0.05, 0.05), "while recovering, the largest pose "
+                                 "correction beyond the predicted motion (m/s, m/s, rad/s): the "
+                                 "dead-reckoning error is absorbed gradually, not in a step that "
+                                 "would kick the controller", lo=0.0, lo_open=True)
+    recovery_accel_factor: float = param(0.1, "while recovering, the velocity may change by "
+                                         "this fraction of accel_limit per sample (the "
+                                         "dead-reckoned velocity is corrected gently)",
+                                         lo=0.0, lo_open=True, hi=1.0)
     # observer gains (per DOF): a second-order complementary filter with a disturbance state
     obs_omega: tuple = param((1.5, 1.5, 1.5), "observer bandwidth per DOF (rad/s)", lo=0.0,
                              lo_open=True, hi=100.0)

@@ -181,7 +181,6 @@ class PoseEstimator:
             self.recover_left = cfg.recovery_samples
             self.dr_since = None
             self.jump_run = 0
-            self._measure(0.0, sample_u, t_s, new_capture=True, skip_dt=True)
             self._set_distinct(sample_u, t_s)
             return self._estimate(t_s)
 
@@ -195,7 +194,10 @@ class PoseEstimator:
         self._set_distinct(sample_u, t_s)
         if self.mode == RECOVERING:
             self.recover_left -= 1
-            if self.recover_left <= 0:
+            e = self.eta_hat_u
+            caught_up = (abs(sample_u[0] - e[0]) < 0.005 and abs(sample_u[1] - e[1]) < 0.005
+                         and abs(sample_u[2] - e[2]) < 0.01)
+            if self.recover_left <= 0 and caught_up:
                 self.mode = NORMAL
         return self._estimate(t_s)
 
@@ -287,6 +289,8 @@ class PoseEstimator:
             # when the state is rewound at a freeze or re-initialised at a recovery.
             if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
                 scale = (t_s - self._t_out) / 0.01
+                if self.mode == RECOVERING:
+                    scale *= self.config.recovery_accel_factor
                 lim = self.config.accel_limit
                 nu = tuple(self._nu_out[i] + min(max(nu[i] - self._nu_out[i], -lim[i] * scale),
                                                  lim[i] * scale) for i in range(3))
@@ -325,6 +329,17 @@ class DerivativeFilter(PoseEstimator):
         cfg = self.config
         a, b = cfg.a, cfg.b
         ef = tuple(a * m[i] + (1.0 - a) * self.eta_f[i] for i in range(3))          # (4.4)
+        if self.mode == RECOVERING and dt > 0.0:
+            # absorb the dead-reckoning error gradually: the correction beyond the predicted
+            # motion R(psi) nu dt is limited to recovery_rate * dt per sample
+            p = self.eta_f[2]
+            c0, s0 = math.cos(p), math.sin(p)
+            u, v, r = self.nu_hat
+            pred = (self.eta_f[0] + dt * (c0 * u - s0 * v), self.eta_f[1] + dt * (s0 * u + c0 * v),
+                    self.eta_f[2] + dt * r)
+            lim = cfg.recovery_rate
+            ef = tuple(pred[i] + min(max(ef[i] - pred[i], -lim[i] * dt), lim[i] * dt)
+                       for i in range(3))
         if dt <= 0.0:
             self.eta_f = ef
             self.eta_hat_u = ef

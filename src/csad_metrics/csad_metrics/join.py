@@ -91,6 +91,8 @@ class MetricsJoin:
 
     def _flush(self):
         """Process complete samples in stamp order; returns the stamps processed."""
+        if self.done:
+            return []
         done = []
         for ns in sorted(self.pending):
             s = self.pending[ns]

@@ -18,6 +18,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from rclpy.clock import Clock as Clock_, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -47,9 +48,11 @@ class Recorder(Node):
         self.last_clock = None
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         self._discover()
-        self.create_timer(discovery_period_s, self._discover)
-        self.create_timer(0.05, self._progress)
-        self.create_timer(0.25, self.bag.flush)
+        # wall-clock timers: in lockstep, simulated time stands still while the plant waits
+        steady = Clock_(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(discovery_period_s, self._discover, clock=steady)
+        self.create_timer(0.05, self._progress, clock=steady)
+        self.create_timer(0.25, self.bag.flush, clock=steady)
         self.get_logger().info(f"recording to {out_dir}")
 
     def _qos_for(self, topic):

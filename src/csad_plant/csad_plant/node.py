@@ -203,6 +203,16 @@ class PlantNode(Node):
                     self.count_subscribers("state/truth") > 0:
                 break
             ex.spin_once(timeout_sec=0.05)
+        # a recorder on the graph must have subscribed the plant's topics before the first sample
+        if self.count_publishers("/recorder/progress") > 0:
+            topics = [self.resolve_topic_name(t) for t in ("/clock", "qualisys/pose",
+                                                           "state/truth")]
+            while time.monotonic() < t_end and rclpy.ok():
+                subs = [{i.node_name for i in self.get_subscriptions_info_by_topic(t)}
+                        for t in topics]
+                if all("recorder" in s for s in subs):
+                    break
+                ex.spin_once(timeout_sec=0.05)
         # give the discovery of the remaining endpoints a moment
         t_settle = time.monotonic() + 0.3
         while time.monotonic() < t_settle and rclpy.ok():
