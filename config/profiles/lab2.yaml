@@ -10,13 +10,15 @@
     mocap:
       capture_rate_hz: 50.0
       noise_enabled: true
+      # noise, freezes and jumps from `ros2 run csad_plant calibrate` against the 2017 logs:
+      # real noise std about 0.5 mm (x) and 1.4 mm (y); 4.8 freezes a minute, mostly short
       noise:
-        pos_filtered: [1.0e-10, 2.0e-10, 1.0e-10]
-        pos_added: [1.0e-10, 2.0e-10, 1.0e-10]
+        pos_filtered: [1.0e-10, 4.0e-10, 1.0e-10]
+        pos_added: [2.0e-9, 1.5e-8, 1.0e-9]
       faults:
-        freeze_rate: 0.05
-        freeze_min_s: 0.05
-        freeze_max_s: 0.62
+        freeze_rate: 0.08
+        freeze_min_s: 0.03
+        freeze_max_s: 0.25
         jump_rate: 0.02
         jump_size_m: 0.01
         dropout_rate: 0.0
