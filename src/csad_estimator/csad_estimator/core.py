@@ -268,12 +268,8 @@ class PoseEstimator:
             self.counters.lost += 1
 
     def _measure(self, dt, sample_u, t_s, new_capture, skip_dt=False):
-        nu_before = self.nu_hat
         self._update(0.0 if skip_dt else dt, sample_u, new_capture)
         self.t_state = t_s
-        m = self.counters.max_dnu_per_sample
-        for i in range(3):
-            m[i] = max(m[i], abs(self.nu_hat[i] - nu_before[i]))
 
     def _refused(self, t_s, reason):
         if self.t_state is None:
@@ -296,6 +292,13 @@ class PoseEstimator:
                                                  lim[i] * scale) for i in range(3))
             elif self._nu_out is not None and self._t_out is not None:
                 nu = self._nu_out
+        if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
+            # the largest change of the published velocity per 100 Hz sample
+            k = 0.01 / (t_s - self._t_out)
+            m = self.counters.max_dnu_per_sample
+            for i in range(3):
+                m[i] = max(m[i], abs(nu[i] - self._nu_out[i]) * k)
+        if self._t_out is None or t_s >= self._t_out:
             self._nu_out, self._t_out = nu, t_s
         return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, self.mode, accepted, reason, dr)
 
