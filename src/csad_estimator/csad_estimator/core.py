@@ -115,8 +115,8 @@ class PoseEstimator:
     def step(self, t_s: float, eta_ned) -> Estimate:
         """Process one pose message stamped ``t_s``."""
         c, cfg = self.counters, self.config
-        eta_ned = tuple(float(x) for x in eta_ned)
-        if not all(math.isfinite(x) for x in eta_ned) or not math.isfinite(t_s):
+        eta_ned = (float(eta_ned[0]), float(eta_ned[1]), float(eta_ned[2]))
+        if not math.isfinite(eta_ned[0] + eta_ned[1] + eta_ned[2] + t_s):
             c.refused_nonfinite += 1
             return self._refused(t_s, "non-finite")
         if self.t_last is not None:
@@ -142,8 +142,9 @@ class PoseEstimator:
         # heading unwrapping
         psi_u = self.psi_unwrapped + ssa(eta_ned[2] - self.last_sample[2])
         sample_u = (eta_ned[0], eta_ned[1], psi_u)
-        identical = all(abs(eta_ned[i] - self.last_sample[i]) <= cfg.identical_tol
-                        for i in range(3))
+        ls, tol = self.last_sample, cfg.identical_tol
+        identical = (abs(eta_ned[0] - ls[0]) <= tol and abs(eta_ned[1] - ls[1]) <= tol
+                     and abs(eta_ned[2] - ls[2]) <= tol)
         prev_sample = self.last_sample
         self.last_sample = eta_ned
         self.psi_unwrapped = psi_u
@@ -284,20 +285,30 @@ class PoseEstimator:
             # The published velocity never changes faster than the acceleration limits, also
             # when the state is rewound at a freeze or re-initialised at a recovery.
             if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
-                scale = (t_s - self._t_out) / 0.01
+                scale = (t_s - self._t_out) * 100.0
                 if self.mode == RECOVERING:
                     scale *= self.config.recovery_accel_factor
-                lim = self.config.accel_limit
-                nu = tuple(self._nu_out[i] + min(max(nu[i] - self._nu_out[i], -lim[i] * scale),
-                                                 lim[i] * scale) for i in range(3))
+                l0, l1, l2 = self.config.accel_limit
+                l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
+                o0, o1, o2 = self._nu_out
+                nu = (o0 + min(max(nu[0] - o0, -l0), l0), o1 + min(max(nu[1] - o1, -l1), l1),
+                      o2 + min(max(nu[2] - o2, -l2), l2))
             elif self._nu_out is not None and self._t_out is not None:
                 nu = self._nu_out
         if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
             # the largest change of the published velocity per 100 Hz sample
             k = 0.01 / (t_s - self._t_out)
             m = self.counters.max_dnu_per_sample
-            for i in range(3):
-                m[i] = max(m[i], abs(nu[i] - self._nu_out[i]) * k)
+            o = self._nu_out
+            x = abs(nu[0] - o[0]) * k
+            if x > m[0]:
+                m[0] = x
+            x = abs(nu[1] - o[1]) * k
+            if x > m[1]:
+                m[1] = x
+            x = abs(nu[2] - o[2]) * k
+            if x > m[2]:
+                m[2] = x
         if self._t_out is None or t_s >= self._t_out:
             self._nu_out, self._t_out = nu, t_s
         return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, self.mode, accepted, reason, dr)
@@ -331,7 +342,9 @@ class DerivativeFilter(PoseEstimator):
     def _update(self, dt, m, new_capture):
         cfg = self.config
         a, b = cfg.a, cfg.b
-        ef = tuple(a * m[i] + (1.0 - a) * self.eta_f[i] for i in range(3))          # (4.4)
+        a1 = 1.0 - a
+        f0, f1, f2 = self.eta_f
+        ef = (a * m[0] + a1 * f0, a * m[1] + a1 * f1, a * m[2] + a1 * f2)          # (4.4)
         if self.mode == RECOVERING and dt > 0.0:
             # absorb the dead-reckoning error gradually: the correction beyond the predicted
             # motion R(psi) nu dt is limited to recovery_rate * dt per sample
@@ -347,16 +360,21 @@ class DerivativeFilter(PoseEstimator):
             self.eta_f = ef
             self.eta_hat_u = ef
             return
-        raw = tuple((ef[i] - self.eta_f[i]) / dt for i in range(3))                  # (4.5)
-        d = tuple(b * raw[i] + (1.0 - b) * self.deta_f[i] for i in range(3))         # (4.6)
+        inv = 1.0 / dt
+        b1 = 1.0 - b
+        g0, g1, g2 = self.deta_f
+        d = (b * (ef[0] - f0) * inv + b1 * g0, b * (ef[1] - f1) * inv + b1 * g1,   # (4.5)
+             b * (ef[2] - f2) * inv + b1 * g2)                                     # (4.6)
         psi = ef[2]
         c, s = math.cos(psi), math.sin(psi)
         nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                       # (4.7)
         if cfg.kind != "plain":
-            scale = dt / 0.01
-            lim = cfg.accel_limit
-            nu = tuple(self.nu_hat[i] + min(max(nu[i] - self.nu_hat[i], -lim[i] * scale),
-                                            lim[i] * scale) for i in range(3))
+            scale = dt * 100.0
+            l0, l1, l2 = cfg.accel_limit
+            n0, n1, n2 = self.nu_hat
+            l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
+            nu = (n0 + min(max(nu[0] - n0, -l0), l0), n1 + min(max(nu[1] - n1, -l1), l1),
+                  n2 + min(max(nu[2] - n2, -l2), l2))
             d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
         self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
 
