@@ -47,7 +47,8 @@ class ControllerError(ValueError):
 
 
 def _finite(*vecs) -> bool:
-    return all(math.isfinite(x) for v in vecs for x in v)
+    # one isfinite on the sum: NaN and +-inf propagate through a sum of floats
+    return math.isfinite(sum(sum(v) for v in vecs))
 
 
 class Controller:

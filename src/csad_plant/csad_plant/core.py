@@ -92,8 +92,9 @@ class ShapedNoise:
         self.n = normals
 
     def __call__(self):
-        n = self.n
-        return tuple(self.bp[i](self.sf[i] * n()) + self.sa[i] * n() for i in range(3))
+        n, bp, sf, sa = self.n, self.bp, self.sf, self.sa
+        return (bp[0](sf[0] * n()) + sa[0] * n(), bp[1](sf[1] * n()) + sa[1] * n(),
+                bp[2](sf[2] * n()) + sa[2] * n())
 
 
 @dataclass
