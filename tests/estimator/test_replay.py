@@ -47,3 +47,39 @@ def test_truncated_bag_replays_as_far_as_readable(tmp_path):
     r = replay_offline(dst, EstimatorConfig(capture_rate_hz=50.0))
     assert 1000 < r.samples < 6000
     assert r.error and "truncated" in r.error
+
+
+@pytest.mark.ros
+def test_live_replay_publishes_at_the_recorded_pace_times_the_rate():
+    import subprocess
+    import time
+
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+
+    from csad_common.qos import DATA
+    from csad_common.spin import make_executor
+    rclpy.init()
+    try:
+        n = rclpy.create_node("counter")
+        ex = make_executor()
+        ex.add_node(n)
+        got = []
+        n.create_subscription(PoseStamped, "/csad/qualisys/pose", lambda m: got.append(
+            time.monotonic()), DATA)
+        p = subprocess.Popen(["ros2", "run", "csad_estimator", "replay", str(BAG), "--live",
+                              "--rate", "10"], stdout=subprocess.PIPE, text=True)
+        t_end = time.monotonic() + 60
+        while p.poll() is None and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        t_end = time.monotonic() + 20
+        while len(got) < 6000 and time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.05)
+        out = p.stdout.read()
+        assert p.returncode == 0, out
+        assert len(got) == 6000
+        # 60 s of recorded poses at 10x: published in about 6 s
+        secs = float(out.split(" in ")[1].split(" s")[0])
+        assert 5.5 < secs < 9.0, out
+    finally:
+        rclpy.try_shutdown()

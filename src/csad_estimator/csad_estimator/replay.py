@@ -168,7 +168,12 @@ def replay_live(bag, rate: float = 1.0, namespace: str | None = None) -> int:
             topic = m.topic if namespace is None else f"{namespace}/{m.topic.split('/')[-2]}/" \
                 f"{m.topic.split('/')[-1]}"
             pubs[m.topic] = node.create_publisher(cls, topic, DATA)
-    time.sleep(1.0)      # discovery
+    # discovery: wait (up to 10 s) until the topics have subscribers, then a moment more
+    t_wait = time.monotonic()
+    while time.monotonic() - t_wait < 10.0 and not any(
+            p.get_subscription_count() for p in pubs.values()):
+        rclpy.spin_once(node, timeout_sec=0.05)
+    time.sleep(0.5)
     t_bag0, t_wall0 = msgs[0].t_ns, time.monotonic()
     n = 0
     try:
@@ -182,6 +187,10 @@ def replay_live(bag, rate: float = 1.0, namespace: str | None = None) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        # reliable delivery: stay until every subscriber has acknowledged what was sent
+        from rclpy.duration import Duration
+        for p in pubs.values():
+            p.wait_for_all_acked(Duration(seconds=10))
         node.destroy_node()
         rclpy.try_shutdown()
     print(f"published {n} messages on {len(pubs)} topics in "
