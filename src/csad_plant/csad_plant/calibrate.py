@@ -17,16 +17,9 @@ import numpy as np
 
 
 def stream_stats(eta: np.ndarray, hold: int) -> dict:
+    from csad_estimator.mclab import identical_runs
     same = np.all(np.abs(np.diff(eta, axis=0)) <= 1e-8, axis=1)
-    runs, n = [], 1
-    for s in same:
-        if s:
-            n += 1
-        else:
-            runs.append(n)
-            n = 1
-    runs.append(n)
-    runs = np.array(runs)
+    runs = np.array(identical_runs(eta))
     freezes = runs[runs > hold + 1]
     distinct = eta[np.concatenate([[True], ~same])]
     steps = np.linalg.norm(np.diff(distinct[:, :2], axis=0), axis=1)
