@@ -39,6 +39,24 @@ def _t(ns):
     return ns * 1e-9
 
 
+def _panels(plt, ylabels):
+    """A figure of three stacked time axes, labelled and gridded."""
+    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    for a, name in zip(axs, ylabels):
+        a.set_ylabel(name)
+        a.grid(True, alpha=0.3)
+    axs[-1].set_xlabel("t (s)")
+    return fig, axs
+
+
+def _finish(plt, fig, axs, title, path, files):
+    axs[0].legend(fontsize=8)
+    axs[0].set_title(title)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    files.append(path)
+
+
 def plot_runs(runs, out_dir: Path, labels=None):
     import matplotlib
     matplotlib.use("Agg")
@@ -71,7 +89,7 @@ def plot_runs(runs, out_dir: Path, labels=None):
     fig.savefig(files[-1], dpi=120, bbox_inches="tight")
     plt.close(fig)
     # errors
-    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, axs = _panels(plt, ("x~ (m)", "y~ (m)", "psi~ (deg)"))
     for run, lab in zip(runs, labels):
         te, ve = run.get("estimate")
         tt, tv = run.get("target")
@@ -80,52 +98,32 @@ def plot_runs(runs, out_dir: Path, labels=None):
         idx = np.searchsorted(tt, te, side="right") - 1
         ok = idx >= 0
         err = ve[ok, :3] - tv[idx[ok], :3]
-        err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
-        for i, (a, name) in enumerate(zip(axs, ("x~ (m)", "y~ (m)", "psi~ (deg)"))):
-            a.plot(_t(te[ok]), np.degrees(err[:, i]) if i == 2 else err[:, i], lw=0.8,
-                   label=lab)
-            a.set_ylabel(name)
-            a.grid(True, alpha=0.3)
-    axs[0].legend(fontsize=8)
-    axs[-1].set_xlabel("t (s)")
-    axs[0].set_title("Pose error against the target (estimated pose)")
-    files.append(out_dir / "errors.png")
-    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+        err[:, 2] = np.degrees((err[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        for i, a in enumerate(axs):
+            a.plot(_t(te[ok]), err[:, i], lw=0.8, label=lab)
+    _finish(plt, fig, axs, "Pose error against the target (estimated pose)",
+            out_dir / "errors.png", files)
     # metrics
-    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, axs = _panels(plt, ("IAE", "IAEW", "IADC"))
     for run, lab in zip(runs, labels):
-        rows = np.array(run.join.rows) if run.join and run.join.rows else None
-        if rows is None:
+        if not (run.join and run.join.rows):
             continue
-        for a, col, name in zip(axs, (2, 3, 4), ("IAE", "IAEW", "IADC")):
+        rows = np.array(run.join.rows)
+        for a, col in zip(axs, (2, 3, 4)):
             a.plot(rows[:, 0], rows[:, col], label=lab)
-            a.set_ylabel(name)
-            a.grid(True, alpha=0.3)
-    axs[0].legend(fontsize=8)
-    axs[-1].set_xlabel("t (s)")
-    axs[0].set_title("Performance metrics (eqs. 2.89-2.91)")
-    files.append(out_dir / "metrics.png")
-    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    _finish(plt, fig, axs, "Performance metrics (eqs. 2.89-2.91)", out_dir / "metrics.png",
+            files)
     # inputs
-    fig, axs = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    fig, axs = _panels(plt, ("X (N)", "Y (N)", "N (N m)"))
     for run, lab in zip(runs, labels):
         t, v = run.get("tau")
         td, vd = run.get("tau_desired")
-        for i, (a, name) in enumerate(zip(axs, ("X (N)", "Y (N)", "N (N m)"))):
+        for i, a in enumerate(axs):
             if len(td) and len(runs) == 1:
                 a.plot(_t(td), vd[:, i], lw=0.6, alpha=0.5, label=f"{lab} desired")
             if len(t):
                 a.plot(_t(t), v[:, i], lw=0.9, label=f"{lab} applied")
-            a.set_ylabel(name)
-            a.grid(True, alpha=0.3)
-    axs[0].legend(fontsize=8)
-    axs[-1].set_xlabel("t (s)")
-    axs[0].set_title("Control inputs")
-    files.append(out_dir / "inputs.png")
-    fig.savefig(files[-1], dpi=120, bbox_inches="tight")
-    plt.close(fig)
+    _finish(plt, fig, axs, "Control inputs", out_dir / "inputs.png", files)
     return files
 
 
