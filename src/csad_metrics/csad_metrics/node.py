@@ -64,7 +64,8 @@ class MetricsNode(Node):
         self.n += len(processed)
         if self.n % self.params.config.publish_every < len(processed):
             self._publish()
-        t = self.join.rows[-1][0] if self.join.rows else 0.0
+        # elapsed test time (stamps are absolute wall time in real-time mode)
+        t = self.join.rows[-1][0] - self.join.rows[0][0] if self.join.rows else 0.0
         if self.join.done or t >= self.params.config.max_time_s:
             self._finish()
 
