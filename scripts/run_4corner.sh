@@ -4,8 +4,11 @@
 #
 #   scripts/run_4corner.sh [--controller npnv|nplv|l1|ii] [--handling none|mrs|cg|mrs+cg]
 #                          [--profile NAME|FILE] [--seed N] [--realtime] [--out DIR]
-#                          [--timeout S] [--no-plots]
+#                          [--timeout S] [--no-plots] [--hosts SHORE_NS,VESSEL_NS]
 #
+# --hosts splits the graph across two network namespaces (scripts/netns.sh up makes them): the
+# plant, guidance, metrics and recorder on the shore, the estimator and controller on the vessel;
+# DDS crosses between them over UDP with subnet discovery.
 # Leaves a run directory (default runs/<date>_<controller>_<handling>) with bag/ (rosbag2, MCAP),
 # summary.json, metrics.csv, logs/ and the plots; prints the metrics table.
 set -euo pipefail
@@ -18,7 +21,8 @@ MODE=lockstep
 OUT=""
 TIMEOUT=1800
 PLOTS=1
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+HOSTS=""
+usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --controller) CONTROLLER="$2"; shift 2 ;;
@@ -29,6 +33,7 @@ while [ $# -gt 0 ]; do
     --out) OUT="$2"; shift 2 ;;
     --timeout) TIMEOUT="$2"; shift 2 ;;
     --no-plots) PLOTS=0; shift ;;
+    --hosts) HOSTS="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_4corner: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -41,6 +46,18 @@ set +u
 # shellcheck disable=SC1091
 source "$ROOT/.csad_env.sh"
 set -u
+SHORE_PFX=(); VESSEL_PFX=()
+if [ -n "$HOSTS" ]; then
+  IFS=, read -r SHORE_NS VESSEL_NS <<< "$HOSTS"
+  for ns in "$SHORE_NS" "$VESSEL_NS"; do
+    ip netns list 2>/dev/null | grep -qw "$ns" || { echo "run_4corner: no network namespace '$ns' (scripts/netns.sh up)" >&2; exit 2; }
+  done
+  SHORE_PFX=(ip netns exec "$SHORE_NS"); VESSEL_PFX=(ip netns exec "$VESSEL_NS")
+  # Between hosts: discovery on the subnet, and UDP only (two namespaces of one machine would
+  # otherwise share memory and the test would not cross the link).
+  export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
+  export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
+fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 90) + 110 ))}
 
@@ -67,14 +84,20 @@ CG=false; case "$HANDLING" in *cg) CG=true ;; esac
 PLANT_EXTRA=(-p "node.mode:=$MODE")
 [ -n "$SEED" ] && PLANT_EXTRA+=(-p "seed:=$SEED")
 [ "$FEEDBACK" = truth ] && PLANT_EXTRA+=(-p node.lockstep_wait:=every_step)
+# the start barrier: step 0 waits until these nodes say their inputs are connected
+WAIT_READY=controller,guidance,metrics; [ "$FEEDBACK" = estimator ] && WAIT_READY="estimator,$WAIT_READY"
+PLANT_EXTRA+=(-p "node.wait_ready:=$WAIT_READY")
 
 echo "csad-dp 4-corner: $CONTROLLER with $HANDLING, profile $(basename "$PFILE" .yaml), $MODE, domain $ROS_DOMAIN_ID"
+[ -n "$HOSTS" ] && echo "hosts: plant, guidance, metrics, recorder on $SHORE_NS; estimator, controller on $VESSEL_NS"
 echo "run directory: $RUN"
 
 declare -A PIDS=()
 start() {  # name, then the ros2 run arguments
   local name="$1"; shift
-  setsid ros2 run "$@" > "$RUN/logs/$name.log" 2>&1 &
+  local pfx=("${SHORE_PFX[@]}")
+  case "$name" in estimator|controller) pfx=("${VESSEL_PFX[@]}") ;; esac
+  setsid "${pfx[@]}" ros2 run "$@" > "$RUN/logs/$name.log" 2>&1 &
   PIDS[$name]=$!
 }
 stop_all() {

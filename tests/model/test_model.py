@@ -200,3 +200,55 @@ def test_loading_overrides_for_todays_ship():
     assert model.M[0, 0] == pytest.approx(150.0)
     with pytest.raises(ModelError, match="unknown model coefficient"):
         csad_model.load("lab2", mass=140.0)
+
+
+@pytest.mark.parametrize("name", SETS)
+def test_fast_nu_dot_equals_the_matrix_form_of_eq_3_1(name):
+    """The folded hot path against (delta M)^-1 (rho tau + w - delta C nu - sigma D nu)."""
+    model = _load(name)
+    rng = np.random.default_rng(7)
+    for _ in range(200):
+        nu = rng.uniform(-1, 1, 3) * (0.4, 0.15, 0.15)
+        tau = rng.uniform(-3, 3, 3)
+        w = rng.uniform(-0.5, 0.5, 3)
+        dl, sg, rh = rng.uniform(0.7, 1.3, 3)
+        want = np.linalg.solve(dl * model.M, rh * tau + w - dl * model.C(nu) @ nu
+                               - sg * model.D(nu) @ nu)
+        got = model.nu_dot_xyz(*nu, *tau, dl, sg, rh, *w)
+        assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_written_out_rk4_equals_the_textbook_stages():
+    model = csad_model.load("lab2")
+
+    def f(x, tau):
+        c, s = math.cos(x[2]), math.sin(x[2])
+        nd = model.nu_dot(x[3:], tau, 0.9, 1.1, 1.05, (0.1, -0.2, 0.05))
+        return np.array([c * x[3] - s * x[4], s * x[3] + c * x[4], x[5], *nd])
+
+    x = np.array([0.5, -1.0, 2.9, 0.2, -0.05, 0.08])
+    tau, h = (2.0, -1.0, 0.4), 0.01
+    k1 = f(x, tau)
+    k2 = f(x + 0.5 * h * k1, tau)
+    k3 = f(x + 0.5 * h * k2, tau)
+    k4 = f(x + h * k3, tau)
+    want = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    got = csad_model.rk4_step(model, tuple(x), tau, h, (0.9, 1.1, 1.05), (0.1, -0.2, 0.05))
+    assert np.allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
+def test_model_pickles_for_worker_processes():
+    import pickle
+    model = csad_model.load("lab2")
+    copy = pickle.loads(pickle.dumps(model))
+    assert copy.nu_dot_xyz(0.1, 0.02, 0.01, 1, 2, 3) == model.nu_dot_xyz(0.1, 0.02, 0.01, 1, 2, 3)
+
+
+def test_heading_roundtrip_is_the_message_conversion_bit_for_bit():
+    from csad_model.frames import quat_to_yaw, roundtrip, yaw_to_quat
+    angles = [0.0, -0.0, math.pi, -math.pi, math.pi / 2, -math.pi / 2, 1e-300, -1e-300,
+              *np.random.default_rng(3).uniform(-4.0, 4.0, 2000).tolist()]
+    for a in angles:
+        want = quat_to_yaw(*yaw_to_quat(a))
+        got = roundtrip(a)
+        assert got == want and math.copysign(1.0, got) == math.copysign(1.0, want), a

@@ -5,7 +5,7 @@ from csad_model import ssa
 
 
 def _clip(x, lim):
-    return min(max(x, -lim), lim)
+    return -lim if x < -lim else (lim if x > lim else x)
 
 
 class MagnitudeRateSaturation:
@@ -33,17 +33,23 @@ class MagnitudeRateSaturation:
 
     @property
     def output(self):
-        return tuple(_clip(self.delta[i], self.sat_m[i]) for i in range(3))
+        d, m = self.delta, self.sat_m
+        return (_clip(d[0], m[0]), _clip(d[1], m[1]), _clip(d[2], m[2]))
 
     def step(self, dt_s, tau_c):
         prev = self._tau_c_prev if self._tau_c_prev is not None else tau_c
         self._tau_c_prev = tau_c
-        out = []
-        for i in range(3):
-            dtc = (tau_c[i] - prev[i]) / dt_s if dt_s > 0.0 else 0.0
-            rate = _clip(dtc + self.K[i] * (tau_c[i] - self.delta[i]), self.sat_r[i])
-            out.append(self.delta[i] + dt_s * rate)
-        self.delta = tuple(out)
+        d, K, sr = self.delta, self.K, self.sat_r
+        if dt_s > 0.0:
+            inv = 1.0 / dt_s
+            r0 = _clip((tau_c[0] - prev[0]) * inv + K[0] * (tau_c[0] - d[0]), sr[0])
+            r1 = _clip((tau_c[1] - prev[1]) * inv + K[1] * (tau_c[1] - d[1]), sr[1])
+            r2 = _clip((tau_c[2] - prev[2]) * inv + K[2] * (tau_c[2] - d[2]), sr[2])
+        else:
+            r0 = _clip(K[0] * (tau_c[0] - d[0]), sr[0])
+            r1 = _clip(K[1] * (tau_c[1] - d[1]), sr[1])
+            r2 = _clip(K[2] * (tau_c[2] - d[2]), sr[2])
+        self.delta = (d[0] + dt_s * r0, d[1] + dt_s * r1, d[2] + dt_s * r2)
         return self.output
 
 

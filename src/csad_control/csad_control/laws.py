@@ -115,10 +115,14 @@ class L1Adaptation:
         self.w_hat = self._project(w_ned)
 
     def _project(self, w):
-        wm = self.gains.w_max
-        out = tuple(min(max(float(w[i]), -wm[i]), wm[i]) for i in range(3))
-        self.saturated = out != tuple(float(x) for x in w)
-        return out
+        """Projection on the box |w^_i| <= w_max_i (sets ``saturated``)."""
+        m0, m1, m2 = self.gains.w_max
+        w0, w1, w2 = float(w[0]), float(w[1]), float(w[2])
+        p0 = -m0 if w0 < -m0 else (m0 if w0 > m0 else w0)
+        p1 = -m1 if w1 < -m1 else (m1 if w1 > m1 else w1)
+        p2 = -m2 if w2 < -m2 else (m2 if w2 > m2 else w2)
+        self.saturated = p0 != w0 or p1 != w1 or p2 != w2
+        return (p0, p1, p2)
 
     def step(self, dt_s, eta_ned, nu_body, tau_applied):
         g = self.gains
@@ -143,7 +147,8 @@ class L1Adaptation:
                        nhr + h * (-g.l2 * ntr + an))
         gw = g.gamma_w * h
         w_new = (wx - gw * (c * ntu - s * ntv), wy - gw * (s * ntu + c * ntv), wn - gw * ntr)
-        if not all(math.isfinite(a) for a in w_new + self.nu_hat + self.eta_hat):
+        # one isfinite on the sum: NaN and +-inf propagate through a sum of floats
+        if not math.isfinite(sum(w_new) + sum(self.nu_hat) + sum(self.eta_hat)):
             self.reset(eta_ned, nu_body)
             return False
         self.w_hat = self._project(w_new)

@@ -26,6 +26,7 @@ from csad_common.msgs import (LOST_VARIANCE, finite, odom_to_state, stamp_to_ns,
                               target_from_msg, target_msg, wrench_msg, ns_to_stamp)
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG
+from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
 
@@ -58,6 +59,7 @@ class ControllerNode(Node):
                                                 DATA)
         self.sub_tgt = self.create_subscription(MultiDOFJointTrajectory, "guidance/target",
                                                 self._on_target, DATA)
+        self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt])
         self.estimates: OrderedDict[int, tuple] = OrderedDict()
         self.targets: OrderedDict[int, tuple] = OrderedDict()
         self.last_eta = self.last_nu = None

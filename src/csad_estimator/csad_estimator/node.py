@@ -26,6 +26,7 @@ from csad_common.msgs import (LOST_VARIANCE, WORLD, finite, odom_msg, pose_to_et
                               stamp_to_s, wrench_to_tau)
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG
+from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
 
@@ -60,6 +61,9 @@ class EstimatorNode(Node):
         self.sub_pose = self.create_subscription(PoseStamped, "qualisys/pose", self._on_pose,
                                                  DATA)
         self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        # the observer uses the applied force from the first sample on; the thesis filter not
+        self.ready = ReadyAnnouncer(self, [self.sub_pose] + (
+            [self.sub_tau] if self.params.config.kind == "observer" else []))
         self.refused_frame = 0
         self.clock_jumps = 0
         self.published = 0

@@ -19,6 +19,7 @@ from csad_common import diagnostics as dg
 from csad_common.msgs import finite, odom_to_state, stamp_to_s, target_msg
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
+from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 
 from .core import Guidance, GuidanceConfig
@@ -34,6 +35,7 @@ class GuidanceNode(Node):
         self.pub_done = self.create_publisher(Bool, "guidance/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, DATA)
+        self.ready = ReadyAnnouncer(self, [self.sub])
         self.create_service(Trigger, "~/start", self._start)
         self.create_service(Trigger, "~/stop", self._stop)
         self.create_service(Trigger, "~/reset", self._reset)

@@ -18,10 +18,12 @@ from dataclasses import dataclass, field
 
 from csad_model import ssa
 
+_INV_HALF_PI = 2.0 / math.pi
+
 LABELS = ("e", "iae", "iaew", "iadc", "energy", "leg")
 
 
-@dataclass
+@dataclass(slots=True)
 class Totals:
     iae: float = 0.0
     energy: float = 0.0
@@ -44,7 +46,8 @@ def scaled_error(eta_ned, eta_ref) -> float:
     c, s = math.cos(psi), math.sin(psi)
     ex, ey = eta_ned[0] - eta_ref[0], eta_ned[1] - eta_ref[1]
     z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, ssa(eta_ned[2] - eta_ref[2])
-    return math.sqrt((z1x / 4.0) ** 2 + (z1y / 4.0) ** 2 + (z1p / (math.pi / 2.0)) ** 2)
+    a, b, d = z1x * 0.25, z1y * 0.25, z1p * _INV_HALF_PI
+    return math.sqrt(a * a + b * b + d * d)
 
 
 @dataclass
@@ -61,19 +64,29 @@ class Metrics:
     def update(self, t_s: float, eta_ned, nu_body, eta_ref, tau_body, leg: int = 0) -> float:
         """Add the interval ending at ``t_s``; returns e at this tick."""
         e = scaled_error(eta_ned, eta_ref)
-        tau_norm = math.sqrt(tau_body[0] ** 2 + tau_body[1] ** 2 + tau_body[2] ** 2)
-        power = abs(nu_body[0] * tau_body[0] + nu_body[1] * tau_body[1] + nu_body[2] * tau_body[2])
-        leg_tot = self.legs.setdefault(int(leg), Totals())
+        t0, t1, t2 = tau_body
+        tau_norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+        power = abs(nu_body[0] * t0 + nu_body[1] * t1 + nu_body[2] * t2)
+        leg_tot = self.legs.get(leg)
+        if leg_tot is None:
+            leg_tot = self.legs[int(leg)] = Totals()
+        total = self.total
         if self._t_prev is not None:
             dt = t_s - self._t_prev
             if dt > 0.0:
-                for tot in (self.total, leg_tot):
-                    tot.iae += abs(e) * dt
-                    tot.energy += power * dt
-                    tot.iadc += abs(tau_norm - self._tau_norm_prev)
-                    tot.time_s += dt
-        for tot in (self.total, leg_tot):
-            tot.e_max = max(tot.e_max, e)
+                de, dp, dc = e * dt, power * dt, abs(tau_norm - self._tau_norm_prev)
+                total.iae += de
+                total.energy += dp
+                total.iadc += dc
+                total.time_s += dt
+                leg_tot.iae += de
+                leg_tot.energy += dp
+                leg_tot.iadc += dc
+                leg_tot.time_s += dt
+        if e > total.e_max:
+            total.e_max = e
+        if e > leg_tot.e_max:
+            leg_tot.e_max = e
         self._t_prev = t_s
         self._tau_norm_prev = tau_norm
         self.e = e

@@ -21,6 +21,7 @@ from csad_common import diagnostics as dg
 from csad_common.msgs import odom_to_state, stamp_to_ns, target_from_msg, wrench_to_tau
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
+from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
 
@@ -45,14 +46,18 @@ class MetricsNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
         self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
-        self.create_subscription(Odometry, "state/estimate", self._on_est, DATA)
-        self.create_subscription(MultiDOFJointTrajectory, "guidance/target", self._on_tgt, DATA)
-        self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        required = [
+            self.create_subscription(Odometry, "state/estimate", self._on_est, DATA),
+            self.create_subscription(MultiDOFJointTrajectory, "guidance/target", self._on_tgt,
+                                     DATA),
+            self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)]
         if npc.truth:
-            self.create_subscription(Odometry, "state/truth", self._on_truth, DATA)
+            required.append(self.create_subscription(Odometry, "state/truth", self._on_truth,
+                                                     DATA))
         if npc.reference:
-            self.create_subscription(MultiDOFJointTrajectory, "guidance/reference",
-                                     self._on_ref, DATA)
+            required.append(self.create_subscription(MultiDOFJointTrajectory,
+                                                     "guidance/reference", self._on_ref, DATA))
+        self.ready = ReadyAnnouncer(self, required)
         self.finished = False
         self.summary = None
         self.n = 0

@@ -25,7 +25,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from csad_common.bag import BagWriter, qos_dict
 from csad_common.spin import make_executor
 
-SKIP = ("/parameter_events", "/rosout", "/recorder/progress")
+SKIP = ("/parameter_events", "/rosout", "/recorder/progress", "/recorder/topics")
 
 
 def message_class(type_name: str):
@@ -47,6 +47,12 @@ class Recorder(Node):
         self._clock_cls = Clock
         self.last_clock = None
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
+        # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
+        from std_msgs.msg import String
+        from csad_common.qos import LATCHED
+        self.pub_topics = self.create_publisher(String, "/recorder/topics", LATCHED)
+        self.pub_topics.publish(String(data="*" if self.only is None
+                                       else ",".join(sorted(self.only))))
         self._discover()
         # wall-clock timers: in lockstep, simulated time stands still while the plant waits
         steady = Clock_(clock_type=ClockType.STEADY_TIME)

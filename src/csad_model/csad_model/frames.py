@@ -17,8 +17,13 @@ def quat_to_yaw(x: float, y: float, z: float, w: float) -> float:
 
 
 def roundtrip(psi: float) -> float:
-    """What a heading becomes after a trip through a message."""
-    return quat_to_yaw(*yaw_to_quat(psi))
+    """What a heading becomes after a trip through a message.
+
+    quat_to_yaw(*yaw_to_quat(psi)) written out with x = y = 0.0, operation for operation (the
+    same floating-point result, signed zeros included; a test holds the two together).
+    """
+    z, w = math.sin(0.5 * psi), math.cos(0.5 * psi)
+    return math.atan2(2.0 * (w * z + 0.0), 1.0 - 2.0 * (0.0 + z * z))
 
 
 def ns_to_s(ns: int) -> float:

@@ -19,22 +19,40 @@ def _deriv(model, x, y, psi, u, v, r, tau, unc, w):
 def rk4_step(model, state, tau_body, dt_s, unc=(1.0, 1.0, 1.0), w_body=(0.0, 0.0, 0.0)):
     """One classical Runge-Kutta step of the full state (x, y, psi, u, v, r), floats in and out.
 
-    ``tau_body`` and ``w_body`` are held constant over the step (zero-order hold, as the
-    thrusters hold a command); ``unc`` is (delta, sigma, rho) of eq. (3.1).
+    eta_dot = R(psi) nu (2.1), nu_dot of (3.1). ``tau_body`` and ``w_body`` are held constant
+    over the step (zero-order hold, as the thrusters hold a command); ``unc`` is
+    (delta, sigma, rho) of eq. (3.1). Written out stage by stage: it is the simulators' hot path.
     """
+    f = model.nu_dot_xyz
+    cos, sin = math.cos, math.sin
     x, y, p, u, v, r = state
+    tx, ty, tn = tau_body
+    dl, sg, rh = unc
+    wx, wy, wn = w_body
     h = dt_s
-    k1 = _deriv(model, x, y, p, u, v, r, tau_body, unc, w_body)
     h2 = 0.5 * h
-    k2 = _deriv(model, x + h2 * k1[0], y + h2 * k1[1], p + h2 * k1[2],
-                u + h2 * k1[3], v + h2 * k1[4], r + h2 * k1[5], tau_body, unc, w_body)
-    k3 = _deriv(model, x + h2 * k2[0], y + h2 * k2[1], p + h2 * k2[2],
-                u + h2 * k2[3], v + h2 * k2[4], r + h2 * k2[5], tau_body, unc, w_body)
-    k4 = _deriv(model, x + h * k3[0], y + h * k3[1], p + h * k3[2],
-                u + h * k3[3], v + h * k3[4], r + h * k3[5], tau_body, unc, w_body)
+    c, s = cos(p), sin(p)
+    x1, y1 = c * u - s * v, s * u + c * v
+    a1, b1, d1 = f(u, v, r, tx, ty, tn, dl, sg, rh, wx, wy, wn)
+    p2, u2, v2, r2 = p + h2 * r, u + h2 * a1, v + h2 * b1, r + h2 * d1
+    c, s = cos(p2), sin(p2)
+    x2, y2 = c * u2 - s * v2, s * u2 + c * v2
+    a2, b2, d2 = f(u2, v2, r2, tx, ty, tn, dl, sg, rh, wx, wy, wn)
+    p3, u3, v3, r3 = p + h2 * r2, u + h2 * a2, v + h2 * b2, r + h2 * d2
+    c, s = cos(p3), sin(p3)
+    x3, y3 = c * u3 - s * v3, s * u3 + c * v3
+    a3, b3, d3 = f(u3, v3, r3, tx, ty, tn, dl, sg, rh, wx, wy, wn)
+    p4, u4, v4, r4 = p + h * r3, u + h * a3, v + h * b3, r + h * d3
+    c, s = cos(p4), sin(p4)
+    x4, y4 = c * u4 - s * v4, s * u4 + c * v4
+    a4, b4, d4 = f(u4, v4, r4, tx, ty, tn, dl, sg, rh, wx, wy, wn)
     h6 = h / 6.0
-    return tuple(s + h6 * (a + 2.0 * b + 2.0 * c + d)
-                 for s, a, b, c, d in zip(state, k1, k2, k3, k4))
+    return (x + h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
+            y + h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+            p + h6 * (r + 2.0 * r2 + 2.0 * r3 + r4),
+            u + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+            r + h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4))
 
 
 def euler_step(model, state, tau_body, dt_s, unc=(1.0, 1.0, 1.0), w_body=(0.0, 0.0, 0.0)):

@@ -86,10 +86,16 @@ def skew_r(r: float) -> np.ndarray:
     return np.array([[0.0, -r, 0.0], [r, 0.0, 0.0], [0.0, 0.0, 0.0]])
 
 
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+
+
 def ssa(angle):
     """Smallest signed angle: wrap ``angle`` (rad, scalar or array) to [-pi, pi)."""
+    if type(angle) is float:                     # the hot path: a plain float
+        return (angle + _PI) % _TWO_PI - _PI
     if isinstance(angle, float | int):
-        return (float(angle) + math.pi) % (2.0 * math.pi) - math.pi
+        return (float(angle) + _PI) % _TWO_PI - _PI
     return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
@@ -141,6 +147,53 @@ class VesselModel:
             self.Nur = -y_rd
         else:
             self.Yur = self.Nuv = self.Nur = 0.0
+        self.nu_dot_xyz = self._make_nu_dot_xyz()
+
+    def _make_nu_dot_xyz(self):
+        """Build ``nu_dot_xyz``: eq. (3.1) on floats with every coefficient folded into a local.
+
+        The hot path of every simulator (four calls per RK4 step). It is the model's only
+        implementation of nu_dot; ``nu_dot`` (arrays) and the matrices ``C``/``D`` are checked
+        against it in the tests.
+        """
+        p = self.params
+        # C(nu), eqs. (2.7)-(2.11): c13 = a_v v + a_r r, c23 = a_u u
+        a_v = p.Y_vd - p.m
+        a_r = self._y_rd - p.m * p.x_g
+        a_u = p.m - p.X_ud
+        X_u, X_uu, X_uuu = p.X_u, p.X_uu, p.X_uuu
+        Y_v, Y_vv, Y_rv, Y_vvv = p.Y_v, p.Y_vv, p.Y_rv, p.Y_vvv
+        Y_r, Y_rr, Y_vr, Y_rrr, Yur = p.Y_r, p.Y_rr, p.Y_vr, p.Y_rrr, self.Yur
+        N_v, N_vv, N_rv, N_vvv, Nuv = p.N_v, p.N_vv, p.N_rv, p.N_vvv, self.Nuv
+        N_r, N_rr, N_vr, N_rrr, Nur = p.N_r, p.N_rr, p.N_vr, p.N_rrr, self.Nur
+        i11, i22, i23, i32, i33 = self._i11, self._i22, self._i23, self._i32, self._i33
+
+        def nu_dot_xyz(u, v, r, tx, ty, tn, delta=1.0, sigma=1.0, rho=1.0,
+                       wx=0.0, wy=0.0, wn=0.0):
+            """nu_dot of eq. (3.1) on floats: (delta M)^-1 (rho tau + w - delta C nu - sigma D nu).
+
+            D(nu) as eqs. (2.12)-(2.22) with the Munk terms of ERRATA; returns (u_dot, v_dot,
+            r_dot) in m/s^2, m/s^2, rad/s^2.
+            """
+            c13 = a_v * v + a_r * r
+            c23 = a_u * u
+            au = u if u >= 0.0 else -u
+            av = v if v >= 0.0 else -v
+            ar = r if r >= 0.0 else -r
+            d11 = -X_u - X_uu * au - X_uuu * u * u
+            d22 = -Y_v - Y_vv * av - Y_rv * ar - Y_vvv * v * v
+            d23 = -Y_r - Y_rr * ar - Y_vr * av - Y_rrr * r * r - Yur * u
+            d32 = -N_v - N_vv * av - N_rv * ar - N_vvv * v * v - Nuv * u
+            d33 = -N_r - N_rr * ar - N_vr * av - N_rrr * r * r - Nur * u
+            fx = rho * tx + wx - delta * (c13 * r) - sigma * (d11 * u)
+            fy = rho * ty + wy - delta * (c23 * r) - sigma * (d22 * v + d23 * r)
+            fn = rho * tn + wn - delta * (-c13 * u - c23 * v) - sigma * (d32 * v + d33 * r)
+            if delta != 1.0:
+                k = 1.0 / delta
+                return (k * i11 * fx, k * (i22 * fy + i23 * fn), k * (i32 * fy + i33 * fn))
+            return (i11 * fx, i22 * fy + i23 * fn, i32 * fy + i33 * fn)
+
+        return nu_dot_xyz
 
     # ---------------------------------------------------------------- matrices (public API)
     def C(self, nu_body: Sequence[float]) -> np.ndarray:
@@ -196,26 +249,6 @@ class VesselModel:
         """M^-1 f in closed form."""
         return (self._i11 * fx, self._i22 * fy + self._i23 * fn, self._i32 * fy + self._i33 * fn)
 
-    def nu_dot_xyz(self, u, v, r, tx, ty, tn, delta=1.0, sigma=1.0, rho=1.0,
-                   wx=0.0, wy=0.0, wn=0.0):
-        """nu_dot of eq. (3.1) on floats: (delta M)^-1 (rho tau + w - delta C nu - sigma D nu)."""
-        p = self.params
-        c13 = -p.m * (p.x_g * r + v) + (p.Y_vd * v + self._y_rd * r)
-        c23 = p.m * u - p.X_ud * u
-        au, av, ar = abs(u), abs(v), abs(r)
-        d11 = -p.X_u - p.X_uu * au - p.X_uuu * u * u
-        d22 = -p.Y_v - p.Y_vv * av - p.Y_rv * ar - p.Y_vvv * v * v
-        d23 = -p.Y_r - p.Y_rr * ar - p.Y_vr * av - p.Y_rrr * r * r - self.Yur * u
-        d32 = -p.N_v - p.N_vv * av - p.N_rv * ar - p.N_vvv * v * v - self.Nuv * u
-        d33 = -p.N_r - p.N_rr * ar - p.N_vr * av - p.N_rrr * r * r - self.Nur * u
-        fx = rho * tx + wx - delta * (c13 * r) - sigma * (d11 * u)
-        fy = rho * ty + wy - delta * (c23 * r) - sigma * (d22 * v + d23 * r)
-        fn = rho * tn + wn - delta * (-c13 * u - c23 * v) - sigma * (d32 * v + d33 * r)
-        k = 1.0 / delta
-        return (k * self._i11 * fx,
-                k * (self._i22 * fy + self._i23 * fn),
-                k * (self._i32 * fy + self._i33 * fn))
-
     def nu_dot(self, nu, tau, delta=1.0, sigma=1.0, rho=1.0, w_body=(0.0, 0.0, 0.0)):
         """Body acceleration nu_dot, eq. (3.1) with the uncertainty of eqs. (2.23)-(2.25).
 
@@ -253,6 +286,10 @@ class VesselModel:
         """The force that holds a constant body velocity: C(nu) nu + D(nu) nu (nu_dot = 0)."""
         u, v, r = (float(x) for x in nu_body)
         return np.array(self.coriolis_damping_xyz(u, v, r))
+
+    def __reduce__(self):
+        # the hot-path closure does not pickle; rebuild the model from its parameters
+        return (VesselModel, (self.params,))
 
     def __repr__(self) -> str:
         return f"VesselModel('{self.params.name}')"

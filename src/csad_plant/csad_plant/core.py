@@ -81,20 +81,31 @@ class BandPass:
 class ShapedNoise:
     """Section 3.1, Fig. 3.3: band-passed white noise plus weaker white noise, per DOF.
 
-    Simulink's band-limited white noise of power P sampled at T has variance P / T.
+    Simulink's band-limited white noise of power P sampled at T has variance P / T. The six
+    normal draws of a sample come as one row of a pre-drawn block (the hot path of the plant);
+    the band-pass of each DOF is the direct form I of :class:`BandPass`, written out.
     """
 
-    def __init__(self, filtered_power, added_power, band_hz, q, fs_hz, normals: Normals):
+    def __init__(self, filtered_power, added_power, band_hz, q, fs_hz, rng: np.random.Generator,
+                 block: int = 4096):
         t = 1.0 / fs_hz
         self.sf = [math.sqrt(p / t) for p in filtered_power]
         self.sa = [math.sqrt(p / t) for p in added_power]
         self.bp = [BandPass(band_hz, q, fs_hz) for _ in range(3)]
-        self.n = normals
+        self.rng = rng
+        self.block = block
+        self._rows = []
+        self._i = 0
 
     def __call__(self):
-        n, bp, sf, sa = self.n, self.bp, self.sf, self.sa
-        return (bp[0](sf[0] * n()) + sa[0] * n(), bp[1](sf[1] * n()) + sa[1] * n(),
-                bp[2](sf[2] * n()) + sa[2] * n())
+        if self._i >= len(self._rows):
+            self._rows = self.rng.standard_normal((self.block, 6)).tolist()
+            self._i = 0
+        n0, n1, n2, n3, n4, n5 = self._rows[self._i]
+        self._i += 1
+        sf, sa, bp = self.sf, self.sa, self.bp
+        return (bp[0](sf[0] * n0) + sa[0] * n1, bp[1](sf[1] * n2) + sa[1] * n3,
+                bp[2](sf[2] * n4) + sa[2] * n5)
 
 
 @dataclass
@@ -111,7 +122,7 @@ class Fault:
                 "size_m": self.size_m, "scripted": self.scripted}
 
 
-@dataclass
+@dataclass(slots=True)
 class Measurement:
     t_s: float
     eta_ned: tuple
@@ -128,9 +139,9 @@ class Mocap:
         s_noise, s_vel, s_fault = seed_seq.spawn(3)
         nc = cfg.noise
         self.noise = ShapedNoise(nc.pos_filtered, nc.pos_added, nc.band_hz, nc.band_q, fs_hz,
-                                 Normals(np.random.default_rng(s_noise)))
+                                 np.random.default_rng(s_noise))
         self.vel_noise = ShapedNoise(nc.vel_filtered, nc.vel_added, nc.band_hz, nc.band_q,
-                                     fs_hz, Normals(np.random.default_rng(s_vel)))
+                                     fs_hz, np.random.default_rng(s_vel))
         self.u = Uniforms(np.random.default_rng(s_fault))
         self.capture_period = 1.0 / cfg.capture_rate_hz
         self.next_capture = 0.0
@@ -145,37 +156,76 @@ class Mocap:
         self.jump_frames_left = 0
         self.jump_offset = (0.0, 0.0)
         self.counts = {"freeze": 0, "jump": 0, "dropout": 0}
+        self._left = {"freeze": self._gap(f.freeze_rate), "jump": self._gap(f.jump_rate),
+                      "dropout": self._gap(f.dropout_rate)}
+        self._any_random = any(v is not None for v in self._left.values())
         self.samples = 0
         self.dropped = 0
 
-    def _maybe_start(self, kind, rate, t_s, dmin, dmax, size=0.0):
-        if kind in self.active or rate <= 0.0:
+    def _gap(self, rate):
+        """Samples until the next start of a fault of ``rate`` starts per second.
+
+        A start at each sample with probability p = rate / fs, independently (a Bernoulli
+        stream while the fault is not active), has geometric gaps: one draw per fault instead of
+        one per sample. ``None`` when the rate is zero.
+        """
+        if rate <= 0.0:
             return None
-        if self.u() < rate / self.fs:
-            dur = dmin + (dmax - dmin) * self.u()
-            ang = 2.0 * math.pi * self.u()
-            return Fault(kind, t_s, dur, size, False, (math.cos(ang), math.sin(ang)))
-        return None
+        p = rate / self.fs
+        if p >= 1.0:
+            return 1
+        return 1 + int(math.log1p(-self.u()) / math.log1p(-p))
+
+    def _start(self, kind, t_s, dmin, dmax, size=0.0):
+        dur = dmin + (dmax - dmin) * self.u()
+        ang = 2.0 * math.pi * self.u()
+        return Fault(kind, t_s, dur, size, False, (math.cos(ang), math.sin(ang)))
+
+    def _random_starts(self, t_s, ended):
+        """The random faults that start at this sample (countdowns of the inactive kinds).
+
+        A kind that ended at this sample does not start again in it: two stretches are
+        separated by at least one sample (else a freeze would outlast its configured maximum).
+        """
+        f = self.cfg.faults
+        new = []
+        left = self._left
+        for kind in ("freeze", "jump", "dropout"):
+            n = left[kind]
+            if n is None or kind in self.active or kind in ended:
+                continue
+            n -= 1
+            if n > 0:
+                left[kind] = n
+                continue
+            if kind == "freeze":
+                new.append(self._start(kind, t_s, f.freeze_min_s, f.freeze_max_s))
+                left[kind] = self._gap(f.freeze_rate)
+            elif kind == "jump":
+                new.append(self._start(kind, t_s, 0.0, 0.0, f.jump_size_m))
+                left[kind] = self._gap(f.jump_rate)
+            else:
+                new.append(self._start(kind, t_s, f.dropout_min_s, f.dropout_max_s))
+                left[kind] = self._gap(f.dropout_rate)
+        return new
 
     def sample(self, t_s: float, eta_true, nu_true):
         """The measurement at sample time t_s, or None; and the faults that start now."""
         cfg, f = self.cfg, self.cfg.faults
         started = []
-        # end faults whose time is over
-        for kind in [k for k, flt in self.active.items()
-                     if t_s >= flt.start_s + flt.duration_s - 1e-9]:
-            del self.active[kind]
-        new = []
+        active = self.active
+        ended = ()
+        if active:
+            # end faults whose time is over
+            ended = [k for k, flt in active.items() if t_s >= flt.start_s + flt.duration_s - 1e-9]
+            for kind in ended:
+                del active[kind]
+        new = self._random_starts(t_s, ended) if self._any_random else []
         for flt in self.scripted:
             if flt.start_s - 1e-9 <= t_s < flt.start_s + 1e-9 + 0.5 / self.fs:
                 new.append(flt)
-        new.append(self._maybe_start("freeze", f.freeze_rate, t_s, f.freeze_min_s,
-                                     f.freeze_max_s))
-        new.append(self._maybe_start("jump", f.jump_rate, t_s, 0.0, 0.0, f.jump_size_m))
-        new.append(self._maybe_start("dropout", f.dropout_rate, t_s, f.dropout_min_s,
-                                     f.dropout_max_s))
         for flt in new:
-            if flt is None or flt.kind in self.active:
+            if flt.kind in active:
                 continue
             if flt.kind == "jump":
                 self.jump_frames_left = f.jump_frames if not flt.scripted else max(
@@ -184,11 +234,10 @@ class Mocap:
                 self.counts["jump"] += 1
                 started.append(flt)
                 continue
-            self.active[flt.kind] = flt
+            active[flt.kind] = flt
             self.counts[flt.kind] += 1
             started.append(flt)
         noise = self.noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
-        vnoise = self.vel_noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
         if t_s >= self.next_capture - 1e-9 or self.held is None:
             self.next_capture += self.capture_period
             if self.next_capture <= t_s:
@@ -203,7 +252,8 @@ class Mocap:
                 self.held = (x, y, ssa(eta_true[2] + noise[2]))
         nu_meas = None
         if cfg.velocity_measurement:
-            nu_meas = tuple(nu_true[i] + vnoise[i] for i in range(3))
+            vn = self.vel_noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
+            nu_meas = (nu_true[0] + vn[0], nu_true[1] + vn[1], nu_true[2] + vn[2])
         out = self.held
         if self.delay_n:
             self.fifo.append((out, nu_meas))
@@ -233,6 +283,8 @@ class Plant:
         s_mocap, s_dist = ss.spawn(2)
         self.mocap = Mocap(config.mocap, d.rate_hz, s_mocap)
         self._dist_n = Normals(np.random.default_rng(s_dist))
+        self._gm_on = any(x > 0.0 for x in config.disturbance.gm_sigma)
+        self._unc = (config.dynamics.delta, config.dynamics.sigma, config.dynamics.rho)
         self.reset()
 
     def reset(self, initial_pose=None):
@@ -251,12 +303,18 @@ class Plant:
     # ------------------------------------------------------------------ thrusters
     def command(self, tau_body, t_s: float):
         """A new thrust command (held until the next one). Non-finite values are refused."""
-        tau = tuple(float(x) for x in tau_body)
-        if not all(math.isfinite(x) for x in tau):
-            raise ValueError(f"non-finite thrust command {tau} refused; last valid thrust held")
-        lim = self.config.thrusters.limit
-        self.tau_cmd = tuple(min(max(tau[i], -lim[i]), lim[i]) if lim[i] > 0.0 else tau[i]
-                             for i in range(3))
+        tx, ty, tn = float(tau_body[0]), float(tau_body[1]), float(tau_body[2])
+        if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tn)):
+            raise ValueError(f"non-finite thrust command {(tx, ty, tn)} refused; last valid "
+                             f"thrust held")
+        lx, ly, ln = self.config.thrusters.limit
+        if lx > 0.0:
+            tx = -lx if tx < -lx else (lx if tx > lx else tx)
+        if ly > 0.0:
+            ty = -ly if ty < -ly else (ly if ty > ly else ty)
+        if ln > 0.0:
+            tn = -ln if tn < -ln else (ln if tn > ln else tn)
+        self.tau_cmd = (tx, ty, tn)
         self.t_last_cmd = t_s
         self.timed_out = False
         self.commands += 1
@@ -279,12 +337,13 @@ class Plant:
 
     def _disturbance_ned(self):
         dc = self.config.disturbance
-        if any(s > 0.0 for s in dc.gm_sigma):
+        if self._gm_on:
             a = math.exp(-self.dt / dc.gm_tau_s)
             b = math.sqrt(1.0 - a * a)
             for i in range(3):
                 self.gm[i] = a * self.gm[i] + b * dc.gm_sigma[i] * self._dist_n()
-        return tuple(dc.constant[i] + self.gm[i] for i in range(3))
+            return tuple(dc.constant[i] + self.gm[i] for i in range(3))
+        return dc.constant
 
     # ------------------------------------------------------------------ the step
     def measure(self):
@@ -296,14 +355,18 @@ class Plant:
         d = self.config.dynamics
         tau = self._thrust()
         wn = self._disturbance_ned()
-        psi = self.state[2]
-        c, s = math.cos(psi), math.sin(psi)
-        w_body = (c * wn[0] + s * wn[1], -s * wn[0] + c * wn[1], wn[2])
-        unc = (d.delta, d.sigma, d.rho)
-        h = self.dt / d.substeps
         st = self.state
-        for _ in range(d.substeps):
-            st = self._step_fn(self.model, st, tau, h, unc, w_body)
+        if wn[0] or wn[1] or wn[2]:
+            c, s = math.cos(st[2]), math.sin(st[2])
+            w_body = (c * wn[0] + s * wn[1], -s * wn[0] + c * wn[1], wn[2])
+        else:
+            w_body = (0.0, 0.0, 0.0)
+        if d.substeps == 1:
+            st = self._step_fn(self.model, st, tau, self.dt, self._unc, w_body)
+        else:
+            h = self.dt / d.substeps
+            for _ in range(d.substeps):
+                st = self._step_fn(self.model, st, tau, h, self._unc, w_body)
         self.state = (st[0], st[1], ssa(st[2]), st[3], st[4], st[5])
         self.k += 1
         self.t = ns_to_s(self.k * self.dt_ns)

@@ -21,6 +21,7 @@ import rclpy
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -29,7 +30,8 @@ from csad_common import diagnostics as dg
 from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
-from csad_common.qos import CLOCK, DATA, DIAG
+from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
+from csad_common.ready import ReadyListener, links_matched
 from csad_common.spin import run as run_node
 from csad_model.config import param
 
@@ -52,6 +54,9 @@ class PlantNodeConfig:
                               "down (s)", lo=0.0, hi=1e7)
     diagnostics_period_s: float = param(1.0, "period of the health status (s, simulated)",
                                         lo=0.01, hi=60.0)
+    wait_ready: str = param("", "before step 0, wait for these nodes (comma-separated names) "
+                            "to announce on /csad/ready that their inputs are connected; empty "
+                            "= every announcer discovered")
     max_recorder_lag_s: float = param(2.0, "in lockstep, wait while a recorder "
                                       "(/recorder/progress) is further behind than this (s, "
                                       "simulated); 0 = never wait", lo=0.0, hi=3600.0)
@@ -76,6 +81,10 @@ class PlantNode(Node):
         self.recorder_ns = None
         self.sub_rec = self.create_subscription(Clock, "/recorder/progress",
                                                 self._on_recorder, 10)
+        self.recorder_topics = None
+        self.sub_rec_topics = self.create_subscription(String, "/recorder/topics",
+                                                       self._on_recorder_topics, LATCHED)
+        self.ready = ReadyListener(self)
         self.awaited_ns: int | None = None
         self.answered = False
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
@@ -140,6 +149,25 @@ class PlantNode(Node):
             ex.spin_once(timeout_sec=0.05)
             self.counts["recorder_waits"] += 1
 
+    def _on_recorder_topics(self, msg):
+        # "*": every topic; else the set the recorder was told to record
+        self.recorder_topics = "*" if msg.data == "*" else set(msg.data.split(","))
+
+    def _unrecorded(self):
+        """Topics with a publisher that the recorder records but has not subscribed yet."""
+        out = []
+        for topic, _ in self.get_topic_names_and_types():
+            if topic in ("/parameter_events", "/rosout", "/recorder/progress",
+                         "/recorder/topics"):
+                continue
+            if self.recorder_topics != "*" and topic not in self.recorder_topics:
+                continue
+            if self.count_publishers(topic) == 0:
+                continue
+            if "recorder" not in {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}:
+                out.append(topic)
+        return out
+
     def _on_reset(self, _req, resp):
         self._reset_requested = True
         resp.success = True
@@ -195,28 +223,37 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ lockstep
     def _wait_for_graph(self, ex):
-        t_end = time.monotonic() + self.node_params.config.startup_timeout_s
-        while time.monotonic() < t_end and rclpy.ok():
-            if self.count_publishers("control/tau") > 0 and \
-                    self.count_subscribers("qualisys/pose") + \
-                    self.count_subscribers("sim/measurement") + \
-                    self.count_subscribers("state/truth") > 0:
-                break
-            ex.spin_once(timeout_sec=0.05)
-        # a recorder on the graph must have subscribed the plant's topics before the first sample
-        if self.count_publishers("/recorder/progress") > 0:
-            topics = [self.resolve_topic_name(t) for t in ("/clock", "qualisys/pose",
-                                                           "state/truth")]
+        """The start barrier (csad_common.ready): an answerer, the recorder's subscriptions, the
+        announcements of the nodes that must not miss step 0, and the plant's own links."""
+        cfg = self.node_params.config
+        t_end = time.monotonic() + cfg.startup_timeout_s
+        expected = [n.strip() for n in cfg.wait_ready.split(",") if n.strip()]
+
+        def wait(cond):
             while time.monotonic() < t_end and rclpy.ok():
-                subs = [{i.node_name for i in self.get_subscriptions_info_by_topic(t)}
-                        for t in topics]
-                if all("recorder" in s for s in subs):
-                    break
-                ex.spin_once(timeout_sec=0.05)
-        # give the discovery of the remaining endpoints a moment
-        t_settle = time.monotonic() + 0.3
+                if cond():
+                    return True
+                ex.spin_once(timeout_sec=0.02)
+            return False
+
+        wait(lambda: self.count_publishers("control/tau") > 0 and
+             self.count_subscribers("qualisys/pose") + self.count_subscribers("sim/measurement")
+             + self.count_subscribers("state/truth") > 0)
+        # a recorder on the graph must have subscribed every topic of the run that it records
+        # (it says which on /recorder/topics) before the first sample
+        if self.count_publishers("/recorder/progress") > 0:
+            wait(lambda: self.recorder_topics is not None)
+            wait(lambda: not self._unrecorded())
+        if not wait(lambda: not self.ready.missing(expected) and links_matched(self)):
+            self.get_logger().warning(
+                f"starting after {cfg.startup_timeout_s:g} s without the whole graph: not ready: "
+                f"{', '.join(sorted(self.ready.missing(expected))) or '-'}")
+        else:
+            self.get_logger().info(f"graph ready: {', '.join(sorted(self.ready.names)) or '-'}")
+        # a moment for the remaining endpoints of a graph without announcers
+        t_settle = time.monotonic() + (0.05 if self.ready.names else 0.3)
         while time.monotonic() < t_settle and rclpy.ok():
-            ex.spin_once(timeout_sec=0.05)
+            ex.spin_once(timeout_sec=0.02)
 
     def lockstep_step(self, ex):
         """One lockstep sample: clock, truth, measurement, wait for the answer, integrate."""

@@ -1,0 +1,96 @@
+"""The start barrier of a lockstep run: every node says when its inputs are connected.
+
+Data topics are volatile: a message published before a subscription has *matched* its publisher
+is lost to that subscriber. On one host discovery takes milliseconds; between hosts (or network
+namespaces) a participant can stay unseen for one announcement period of Fast DDS (3 s). So
+before the first sample the plant waits for the graph:
+
+- each node that must not miss the start (estimator, controller, guidance, metrics) names the
+  subscriptions it needs; once each of them has matched at least one publisher, and every
+  publisher it has discovered on any of its subscribed topics is matched, it publishes its fully
+  qualified name once on ``/csad/ready`` (latched, so a plant that comes later still reads it);
+- the plant waits (``node.wait_ready``: the node names, or every announcer it sees when empty)
+  for those announcements, and for its own links to be matched, before it publishes step 0.
+
+Checks run on a steady-clock timer: before step 0 there is no simulated time.
+"""
+from __future__ import annotations
+
+from rclpy.clock import Clock, ClockType
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
+
+TOPIC = "/csad/ready"
+QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                 durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Wider QoS for the listener: one latched message per announcer.
+LISTEN_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                        reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def links_matched(node) -> bool:
+    """Every publisher the node has discovered on its subscribed topics is matched, and every
+    subscriber discovered on its published topics (the discovery cache can run ahead of the
+    matching of endpoints)."""
+    for sub in node.subscriptions:
+        if sub.topic_name == TOPIC:
+            continue
+        if sub.get_publisher_count() < node.count_publishers(sub.topic_name):
+            return False
+    for pub in node.publishers:
+        if pub.topic_name in (TOPIC, "/rosout", "/parameter_events"):
+            continue
+        if pub.get_subscription_count() < node.count_subscribers(pub.topic_name):
+            return False
+    return True
+
+
+class ReadyAnnouncer:
+    """Publishes the node's name on ``/csad/ready`` once ``required`` subscriptions have a
+    matched publisher each and all its links are matched (see the module docstring)."""
+
+    def __init__(self, node, required, period_s: float = 0.05):
+        self.node = node
+        self.required = list(required)
+        self.ready = False
+        self.pub = node.create_publisher(String, TOPIC, QOS)
+        self.timer = node.create_timer(period_s, self._check,
+                                       clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _check(self):
+        if self.ready:
+            return
+        if all(s.get_publisher_count() > 0 for s in self.required) and \
+                links_matched(self.node):
+            self.ready = True
+            self.pub.publish(String(data=self.node.get_fully_qualified_name()))
+            self.timer.cancel()
+
+
+class ReadyListener:
+    """The plant's side: which nodes have announced that their inputs are connected."""
+
+    def __init__(self, node):
+        self.node = node
+        self.names: set[str] = set()
+        self.sub = node.create_subscription(String, TOPIC, self._on_ready, LISTEN_QOS)
+
+    def _on_ready(self, msg):
+        self.names.add(msg.data)
+
+    def announcers(self) -> set[str]:
+        """Fully qualified names of the nodes that publish on /csad/ready (discovered)."""
+        out = set()
+        for info in self.node.get_publishers_info_by_topic(TOPIC):
+            ns = info.node_namespace.rstrip("/")
+            out.add(f"{ns}/{info.node_name}")
+        return out
+
+    def missing(self, expected) -> set[str]:
+        """Nodes not ready yet: the expected ones (bare or qualified names, matched on the last
+        path element when bare), or every discovered announcer when none are expected."""
+        if expected:
+            have = {n.rsplit("/", 1)[-1] for n in self.names} | self.names
+            return {e for e in expected if e not in have}
+        return self.announcers() - self.names

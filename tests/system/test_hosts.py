@@ -1,0 +1,75 @@
+"""Beyond one machine: the graph split across two network namespaces joined by a veth pair.
+
+The plant, guidance, metrics and recorder run on the "shore" host, the estimator and controller
+on the "vessel" host; DDS discovers over multicast on the link and carries the data over UDP
+(shared memory off, so nothing takes a shortcut between the namespaces). The loop must close,
+the test complete with the metrics of the offline twin, and the traffic cross the link.
+"""
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+from csad_bringup import twin
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = [pytest.mark.ros, pytest.mark.skipif(
+    os.geteuid() != 0 or shutil.which("ip") is None,
+    reason="network namespaces need root and iproute2 (CI runs as root)")]
+
+
+def netns(*args):
+    return subprocess.run(["bash", str(ROOT / "scripts/netns.sh"), *args], capture_output=True,
+                          text=True, timeout=60)
+
+
+@pytest.fixture
+def hosts():
+    prefix = f"t{os.getpid() % 100000}"
+    netns("down", prefix)
+    r = netns("up", prefix)
+    assert r.returncode == 0, r.stderr
+    yield prefix, r.stdout.strip()
+    netns("down", prefix)
+
+
+def _rx_bytes(prefix):
+    out = netns("stats", prefix).stdout.split("\n")
+    return {line.split()[0]: int(line.split()[1]) for line in out if line.strip()}
+
+
+def test_the_loop_closes_across_two_hosts(tmp_path, hosts):
+    prefix, names = hosts
+    prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
+    prof["/**/guidance"]["ros__parameters"]["size_m"] = 0.5
+    pfile = tmp_path / "small.yaml"
+    pfile.write_text(yaml.safe_dump(prof))
+    before = _rx_bytes(prefix)
+    out = tmp_path / "run"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get("ROS_DOMAIN_ID", "1")) % 100 + 20))
+    r = subprocess.run(["bash", str(ROOT / "scripts/run_4corner.sh"), "--profile", str(pfile),
+                        "--out", str(out), "--controller", "l1", "--handling", "mrs",
+                        "--hosts", names, "--no-plots"],
+                       capture_output=True, text=True, timeout=900, env=env)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "agrees with the live summary" in r.stdout
+    plant_log = (out / "logs" / "plant.log").read_text()
+    assert "graph ready: /csad/controller, /csad/estimator, /csad/guidance, /csad/metrics" \
+        in plant_log
+    s = json.loads((out / "summary.json").read_text())
+    assert s["completed"]
+    # the same run offline: the split graph lost nothing and reordered nothing
+    t = twin.run(str(pfile), law="l1", handling="mrs", log=False)
+    assert t.completed
+    for k in ("iae", "iaew", "iadc"):
+        assert s["metrics"]["total"][k] == pytest.approx(t.metrics["total"][k], rel=1e-6)
+    # every pose crossed the link to the vessel (about 23000 poses of ~100 bytes with headers),
+    # every force crossed back
+    after = _rx_bytes(prefix)
+    shore, vessel = names.split(",")
+    assert after[vessel] - before[vessel] > 5_000_000
+    assert after[shore] - before[shore] > 5_000_000
