@@ -64,6 +64,7 @@ class RunResult:
 
 
 def _rt(eta):
+    """A pose as it comes out of a message (the heading through its quaternion)."""
     return (eta[0], eta[1], roundtrip(eta[2]))
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import csad_model
 from csad_model import ssa
@@ -23,16 +24,15 @@ from .laws import IIAdaptation, L1Adaptation, kinematics, nominal_tau
 ZERO = (0.0, 0.0, 0.0)
 
 
-@dataclass(frozen=True)
-class Target:
-    """eta_t and its first two derivatives, NED (m, rad; per s; per s^2)."""
+class Target(NamedTuple):
+    """eta_t and its first two derivatives, NED (m, rad; per s; per s^2). Immutable."""
 
     eta: tuple = ZERO
     deta: tuple = ZERO
     ddeta: tuple = ZERO
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlOutput:
     tau_applied: tuple
     tau_desired: tuple
@@ -48,7 +48,10 @@ class ControllerError(ValueError):
 
 def _finite(*vecs) -> bool:
     # one isfinite on the sum: NaN and +-inf propagate through a sum of floats
-    return math.isfinite(sum(sum(v) for v in vecs))
+    acc = 0.0
+    for v in vecs:
+        acc += v[0] + v[1] + v[2]
+    return math.isfinite(acc)
 
 
 class Controller:

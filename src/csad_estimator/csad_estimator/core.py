@@ -33,7 +33,7 @@ NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT = (
 MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT)
 
 
-@dataclass
+@dataclass(slots=True)
 class Estimate:
     t_s: float
     eta_ned: tuple            # heading wrapped to [-pi, pi)
@@ -106,7 +106,7 @@ class PoseEstimator:
 
     def set_applied_force(self, tau_body):
         """The force the thrusters apply now (used by the model-based observer)."""
-        self.tau_body = tuple(float(x) for x in tau_body)
+        self.tau_body = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
 
     # subclasses: _init_state, _start(eta_u), _update(dt, eta_u), _predict(dt), _reinit(),
     #             _get_state(), _set_state(s), eta_hat_u (unwrapped), nu_hat

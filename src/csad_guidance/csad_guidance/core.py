@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from csad_model import ssa
 from csad_model.config import ConfigError, param
@@ -54,8 +55,7 @@ class GuidanceConfig:
         return tuple((x, y, math.radians(d)) for x, y, d in pts)
 
 
-@dataclass(frozen=True)
-class GuidanceOutput:
+class GuidanceOutput(NamedTuple):
     eta: tuple
     deta: tuple
     ddeta: tuple

@@ -329,8 +329,9 @@ class Plant:
             target = (0.0, 0.0, 0.0)
         if th.lag_s > 0.0:
             a = self.dt / (th.lag_s + self.dt)
-            self.tau_thrust = tuple(self.tau_thrust[i] + a * (target[i] - self.tau_thrust[i])
-                                    for i in range(3))
+            f = self.tau_thrust
+            self.tau_thrust = (f[0] + a * (target[0] - f[0]), f[1] + a * (target[1] - f[1]),
+                               f[2] + a * (target[2] - f[2]))
         else:
             self.tau_thrust = target
         return self.tau_thrust

@@ -33,6 +33,7 @@ from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
 from csad_common.ready import ReadyListener, links_matched
 from csad_common.spin import run as run_node
+from csad_common.stats import RollingStats
 from csad_model.config import param
 
 from .config import PlantConfig
@@ -85,6 +86,9 @@ class PlantNode(Node):
         self.sub_rec_topics = self.create_subscription(String, "/recorder/topics",
                                                        self._on_recorder_topics, LATCHED)
         self.ready = ReadyListener(self)
+        self.latency = RollingStats()       # realtime: sample published -> its force applied
+        self.period = RollingStats()        # realtime: interval between loop ticks
+        self._t_tick: float | None = None
         self.awaited_ns: int | None = None
         self.answered = False
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
@@ -134,6 +138,9 @@ class PlantNode(Node):
         else:
             self.plant.command(tau, self.plant.t)
             self.counts["answers"] += 1
+            # from the sample the answer was computed on (its stamp) to the force applied now
+            if self.counts["samples"] >= 100:
+                self.latency.add((self.get_clock().now().nanoseconds - stamp) * 1e-9)
 
     _last_cmd_ns = -1
 
@@ -211,11 +218,19 @@ class PlantNode(Node):
         vals = dict(c, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
                     thrust_timed_out=self.plant.timed_out, thrust=self.plant.tau_thrust,
                     mode=self.node_params.config.mode)
+        if not self.lockstep:
+            vals.update(self.latency.summary_ms("latency"))
+            vals.update(self.period.summary_ms("period"))
         self.pub_diag.publish(dg.array(stamp, dg.status("csad/plant", level, msg, vals)))
 
     # ------------------------------------------------------------------ realtime
     def _realtime_step(self):
         now = self.get_clock().now()
+        # the loop's timing: the interval between two ticks against the nominal period
+        t_wall = time.monotonic()
+        if self._t_tick is not None and self.counts["samples"] >= 100:   # after the first 1 s
+            self.period.add(t_wall - self._t_tick)
+        self._t_tick = t_wall
         stamp = now.to_msg()
         self._publish_sample(stamp)
         self._health(stamp, now.nanoseconds - self._t0_ns)
