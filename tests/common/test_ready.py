@@ -1,0 +1,57 @@
+"""The start barrier (csad_common.ready) with real rclpy: a node announces only when what it
+needs is connected, and the listener names who is missing."""
+import time
+
+import pytest
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from rclpy.executors import SingleThreadedExecutor
+
+from csad_common.qos import DATA
+from csad_common.ready import ReadyAnnouncer, ReadyListener
+
+pytestmark = pytest.mark.ros
+
+
+@pytest.fixture
+def ros():
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def _spin(ex, seconds, until=lambda: False):
+    t_end = time.monotonic() + seconds
+    while time.monotonic() < t_end and not until():
+        ex.spin_once(timeout_sec=0.02)
+
+
+def test_announces_once_its_input_has_a_publisher(ros):
+    ex = SingleThreadedExecutor()
+    waiter = rclpy.create_node("plantlike", namespace="/t")
+    needy = rclpy.create_node("needy", namespace="/t")
+    for n in (waiter, needy):
+        ex.add_node(n)
+    listener = ReadyListener(waiter)
+    sub = needy.create_subscription(WrenchStamped, "/t/x", lambda m: None, DATA)
+    ann = ReadyAnnouncer(needy, [sub])
+    _spin(ex, 1.5)
+    # nobody publishes /t/x: not ready, and the listener says who is missing
+    assert not ann.ready
+    assert listener.missing(["needy"]) == {"needy"}
+    assert listener.missing([]) == {"/t/needy"}          # every announcer it sees
+    src = rclpy.create_node("source", namespace="/t")
+    ex.add_node(src)
+    src.create_publisher(WrenchStamped, "/t/x", DATA)
+    _spin(ex, 5.0, until=lambda: not listener.missing(["needy"]))
+    assert ann.ready
+    assert listener.names == {"/t/needy"}
+    assert listener.missing(["needy"]) == set() and listener.missing([]) == set()
+    # a listener that comes later still reads the latched announcement
+    late = rclpy.create_node("late", namespace="/t")
+    ex.add_node(late)
+    late_listener = ReadyListener(late)
+    _spin(ex, 5.0, until=lambda: bool(late_listener.names))
+    assert late_listener.names == {"/t/needy"}
+    for n in (waiter, needy, src, late):
+        n.destroy_node()
