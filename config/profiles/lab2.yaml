@@ -1,5 +1,6 @@
 # Lab session 2 (May 2018): lab-2 model and Table 4.6 gains, estimator in the loop,
-# lab-like Qualisys faults (the mclab2017 profile of the calibration script, 50 Hz capture).
+# lab-like Qualisys faults (50 Hz capture, fitted to the 2017 logs with `ros2 run csad_plant
+# calibrate`, which prints the two side by side).
 # The plant is Appendix A.3 (lab2); the controller's model is Table 4.4 (lab2_table44), the
 # model the thesis printed for session 2: a real model mismatch in the cross terms.
 /**/plant:
@@ -11,14 +12,16 @@
       capture_rate_hz: 50.0
       noise_enabled: true
       # noise, freezes and jumps from `ros2 run csad_plant calibrate` against the 2017 logs:
-      # real noise std about 0.5 mm (x) and 1.4 mm (y); 4.8 freezes a minute, mostly short
+      # real noise std about 0.5 mm (x) and 1.4 mm (y); 4.8 freezes a minute, median 4 and
+      # longest 26 identical samples (emulated: 5.0 a minute, median 6, longest 24)
       noise:
         pos_filtered: [1.0e-10, 4.0e-10, 1.0e-10]
         pos_added: [2.0e-9, 1.5e-8, 1.0e-9]
       faults:
-        freeze_rate: 0.08
-        freeze_min_s: 0.03
-        freeze_max_s: 0.25
+        freeze_rate: 0.07
+        freeze_min_s: 0.02
+        freeze_max_s: 0.3
+        freeze_distribution: pareto
         jump_rate: 0.02
         jump_size_m: 0.01
         dropout_rate: 0.0

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import csad_model
-from csad_model.config import build
+from csad_model.config import ConfigError, build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant, simulate_open_loop
 
@@ -110,6 +110,37 @@ def test_freezes_appear_with_the_configured_rate_and_lengths():
     long_runs = [r for r in _runs(s) if r > 1]
     assert min(long_runs) >= 10 and max(long_runs) <= 301
     assert np.mean(long_runs) == pytest.approx(155, rel=0.15)   # mean of U(0.1, 3) s at 100 Hz
+
+
+def test_pareto_freeze_lengths_are_mostly_short_within_the_bounds():
+    """Density ~ 1/d^2 on [a, b]: median 2ab/(a+b), a tenth of them beyond 1/(0.1/a + 0.9/b)."""
+    a, b = 0.02, 0.3
+    p = plant(mocap={"capture_rate_hz": 100.0, "faults": {
+        "freeze_rate": 0.5, "freeze_min_s": a, "freeze_max_s": b,
+        "freeze_distribution": "pareto"}})
+    stream(p, 200000)
+    lengths = []
+    # the announced truth of every freeze (as /diagnostics carries it)
+    p2 = plant(mocap={"capture_rate_hz": 100.0, "faults": {
+        "freeze_rate": 0.5, "freeze_min_s": a, "freeze_max_s": b,
+        "freeze_distribution": "pareto"}})
+    p2.command((1.0, 0.5, 0.2), 0.0)
+    for _ in range(200000):
+        _, started = p2.measure()
+        lengths += [f.duration_s for f in started if f.kind == "freeze"]
+        p2.advance()
+    lengths = np.array(lengths)
+    assert len(lengths) > 500 and p.mocap.counts["freeze"] == len(lengths)
+    assert lengths.min() >= a and lengths.max() <= b
+    assert np.median(lengths) == pytest.approx(2 * a * b / (a + b), rel=0.1)
+    assert np.mean(lengths > 1.0 / (0.1 / a + 0.9 / b)) == pytest.approx(0.1, abs=0.03)
+    # against uniform lengths of the same bounds: far shorter on the whole
+    assert np.median(lengths) < 0.5 * (a + b) / 2
+
+
+def test_pareto_needs_a_positive_shortest_freeze():
+    with pytest.raises(ConfigError, match="freeze_min_s > 0"):
+        plant(mocap={"faults": {"freeze_min_s": 0.0, "freeze_distribution": "pareto"}})
 
 
 def test_jumps_have_the_configured_size_and_last_one_capture_frame():

@@ -71,6 +71,10 @@ class FaultConfig:
     freeze_rate: float = param(0.0, "frozen stretches per second", lo=0.0, hi=10.0)
     freeze_min_s: float = param(0.1, "shortest freeze (s)", lo=0.0, hi=60.0)
     freeze_max_s: float = param(3.0, "longest freeze (s)", lo=0.0, hi=60.0)
+    freeze_distribution: str = param(
+        "uniform", "freeze lengths between min and max: uniform, or pareto (density ~ 1/d^2: "
+        "mostly a capture or two, seldom the longest, as in the 2017 logs)",
+        choices=("uniform", "pareto"))
     jump_rate: float = param(0.0, "reflection-shadow jumps per second", lo=0.0, hi=10.0)
     jump_size_m: float = param(0.02, "jump size (m), Section 4.3.1: about 2 cm", lo=0.0, hi=1.0)
     jump_frames: int = param(1, "capture frames a jump lasts", lo=1, hi=100)
@@ -85,6 +89,8 @@ class FaultConfig:
             if getattr(self, a) > getattr(self, b):
                 raise ConfigError(f"{a} ({getattr(self, a)}) must not exceed {b} "
                                   f"({getattr(self, b)})")
+        if self.freeze_distribution == "pareto" and self.freeze_min_s <= 0.0:
+            raise ConfigError("freeze_distribution pareto needs freeze_min_s > 0")
         if len(self.scripted) % 4:
             raise ConfigError("scripted: expected groups of 4 values (type, start_s, duration_s, "
                               f"size_m), got {len(self.scripted)} values")

@@ -176,8 +176,13 @@ class Mocap:
             return 1
         return 1 + int(math.log1p(-self.u()) / math.log1p(-p))
 
-    def _start(self, kind, t_s, dmin, dmax, size=0.0):
-        dur = dmin + (dmax - dmin) * self.u()
+    def _start(self, kind, t_s, dmin, dmax, size=0.0, pareto=False):
+        if pareto:
+            # truncated Pareto of shape 1 on [dmin, dmax], by inverting its distribution
+            # function: 1/d = 1/dmin - u (1/dmin - 1/dmax)
+            dur = 1.0 / (1.0 / dmin - self.u() * (1.0 / dmin - 1.0 / dmax))
+        else:
+            dur = dmin + (dmax - dmin) * self.u()
         ang = 2.0 * math.pi * self.u()
         return Fault(kind, t_s, dur, size, False, (math.cos(ang), math.sin(ang)))
 
@@ -199,7 +204,8 @@ class Mocap:
                 left[kind] = n
                 continue
             if kind == "freeze":
-                new.append(self._start(kind, t_s, f.freeze_min_s, f.freeze_max_s))
+                new.append(self._start(kind, t_s, f.freeze_min_s, f.freeze_max_s,
+                                       pareto=f.freeze_distribution == "pareto"))
                 left[kind] = self._gap(f.freeze_rate)
             elif kind == "jump":
                 new.append(self._start(kind, t_s, 0.0, 0.0, f.jump_size_m))
