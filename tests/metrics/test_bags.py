@@ -48,6 +48,43 @@ def test_writer_bag_reads_with_rosbags_and_mcap(tmp_path):
     assert len(msgs) == 500 and msgs[-1].pose.position.x == pytest.approx(4.99)
 
 
+def test_bag_split_by_duration_reads_as_one(tmp_path):
+    """A new file every split_s of log time (rosbag2's --max-bag-duration): each file a whole
+    MCAP file, metadata.yaml lists them, BagReader and rosbags read them as one bag."""
+    from mcap.reader import make_reader
+    from rosbags.highlevel import AnyReader
+    bag = tmp_path / "s"
+    with BagWriter(bag, split_s=1.0) as w:
+        w.add_topic("/csad/qualisys/pose", "geometry_msgs/msg/PoseStamped", [qos_dict()])
+        for k in range(450):                            # 4.5 s at 100 Hz
+            if k == 120:                                # a topic that appears in file 1
+                w.add_topic("/csad/control/tau", "geometry_msgs/msg/PoseStamped")
+            w.write("/csad/qualisys/pose", k * 10_000_000, _pose_bytes(k))
+            if k >= 120:
+                w.write("/csad/control/tau", k * 10_000_000, _pose_bytes(k))
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    names = [f"s_{i}.mcap" for i in range(5)]
+    assert meta["relative_file_paths"] == names
+    assert [f["message_count"] for f in meta["files"]] == [100, 100 + 80, 200, 200, 100]
+    assert meta["message_count"] == 450 + 330
+    for i, name in enumerate(names):
+        with open(bag / name, "rb") as f:
+            n = sum(1 for _ in make_reader(f).iter_messages())
+        assert n == meta["files"][i]["message_count"]
+    r = BagReader(bag)
+    got = [(m.topic, m.t_ns) for m in r.messages()]
+    assert r.error is None and len(got) == 780
+    poses = [t for topic, t in got if topic == "/csad/qualisys/pose"]
+    assert poses == [k * 10_000_000 for k in range(450)]
+    with AnyReader([bag]) as ar:
+        assert sum(1 for _ in ar.messages()) == 780
+
+
+def test_split_must_be_positive(tmp_path):
+    with pytest.raises(BagError, match="split_s must be positive"):
+        BagWriter(tmp_path / "z", split_s=0.0)
+
+
 def test_truncated_bag_is_read_as_far_as_readable(tmp_path):
     bag = tmp_path / "t"
     with BagWriter(bag, chunk_size=4096) as w:

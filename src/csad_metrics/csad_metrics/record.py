@@ -34,9 +34,10 @@ def message_class(type_name: str):
 
 
 class Recorder(Node):
-    def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, **kwargs):
+    def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
+                 **kwargs):
         super().__init__("recorder", **kwargs)
-        self.bag = BagWriter(out_dir)
+        self.bag = BagWriter(out_dir, split_s=split_s)
         self.only = set(topics) if topics else None
         self.subs = {}
         self.failed = {}
@@ -126,6 +127,9 @@ def main(argv=None):
     ap.add_argument("-o", "--output", default=None,
                     help="bag directory (default: bags/run_<date>)")
     ap.add_argument("--topics", nargs="*", default=None, help="only these topics")
+    ap.add_argument("--split-s", type=float, default=600.0,
+                    help="start a new file of the bag after this much log time (s; 0 = never): "
+                         "the recorder's memory holds one file's index, not the whole run's")
     args = ap.parse_args(user)
     out = Path(args.output or f"bags/run_{datetime.now():%Y%m%d_%H%M%S}")
     rclpy.init(args=[argv[0]] + ros_args)
@@ -138,7 +142,7 @@ def main(argv=None):
     node = None
     ex = None
     try:
-        node = Recorder(out)
+        node = Recorder(out, topics=args.topics, split_s=args.split_s or None)
         ex = make_executor()
         ex.add_node(node)
         while not stop["flag"] and rclpy.ok():
