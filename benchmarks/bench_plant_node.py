@@ -16,7 +16,7 @@ from pathlib import Path
 ap = argparse.ArgumentParser()
 ap.add_argument("--seconds", type=float, default=30.0)
 args = ap.parse_args()
-os.environ.setdefault("ROS_DOMAIN_ID", "83")
+os.environ.setdefault("ROS_DOMAIN_ID", "228")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 ROOT = Path(__file__).resolve().parents[1]
 

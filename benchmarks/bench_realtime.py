@@ -24,7 +24,7 @@ ap = argparse.ArgumentParser()
 ap.add_argument("--seconds", type=float, default=60.0)
 ap.add_argument("--recorder", action="store_true", help="record the run too (as run_4corner)")
 args = ap.parse_args()
-os.environ.setdefault("ROS_DOMAIN_ID", "81")
+os.environ.setdefault("ROS_DOMAIN_ID", "229")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 prof = str(ROOT / "config/profiles/lab2.yaml")
 logs = Path(tempfile.mkdtemp())

@@ -17,7 +17,7 @@ ap.add_argument("--seconds", type=float, default=120.0)
 ap.add_argument("--rate", type=float, default=700.0, help="messages per second in total "
                 "(a 100 Hz lockstep run on every topic is about 700-900)")
 args = ap.parse_args()
-os.environ.setdefault("ROS_DOMAIN_ID", "77")
+os.environ.setdefault("ROS_DOMAIN_ID", "230")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 out = Path(tempfile.mkdtemp()) / "bench_bag"
 PUB = f"""
