@@ -33,6 +33,11 @@ NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT = (
 MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT)
 
 
+def _clamp(x: float, lim: float) -> float:
+    """x limited to [-lim, lim] (NaN stays NaN)."""
+    return -lim if x < -lim else (lim if x > lim else x)
+
+
 @dataclass(slots=True)
 class Estimate:
     t_s: float
@@ -291,8 +296,8 @@ class PoseEstimator:
                 l0, l1, l2 = self.config.accel_limit
                 l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
                 o0, o1, o2 = self._nu_out
-                nu = (o0 + min(max(nu[0] - o0, -l0), l0), o1 + min(max(nu[1] - o1, -l1), l1),
-                      o2 + min(max(nu[2] - o2, -l2), l2))
+                nu = (o0 + _clamp(nu[0] - o0, l0), o1 + _clamp(nu[1] - o1, l1),
+                      o2 + _clamp(nu[2] - o2, l2))
             elif self._nu_out is not None and self._t_out is not None:
                 nu = self._nu_out
         if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
@@ -373,8 +378,8 @@ class DerivativeFilter(PoseEstimator):
             l0, l1, l2 = cfg.accel_limit
             n0, n1, n2 = self.nu_hat
             l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
-            nu = (n0 + min(max(nu[0] - n0, -l0), l0), n1 + min(max(nu[1] - n1, -l1), l1),
-                  n2 + min(max(nu[2] - n2, -l2), l2))
+            nu = (n0 + _clamp(nu[0] - n0, l0), n1 + _clamp(nu[1] - n1, l1),
+                  n2 + _clamp(nu[2] - n2, l2))
             d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
         self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
 
