@@ -55,3 +55,13 @@ def test_announces_once_its_input_has_a_publisher(ros):
     assert late_listener.names == {"/t/needy"}
     for n in (waiter, needy, src, late):
         n.destroy_node()
+
+
+def test_recorder_topics_round_trip():
+    from csad_common.ready import format_recorder_topics, parse_recorder_topics
+    assert format_recorder_topics(None, {}) == "*"
+    assert parse_recorder_topics("*") == ("*", set())
+    data = format_recorder_topics({"/b", "/a"}, {"/x": "no module named foo"})
+    assert data == "/a,/b,!/x"
+    assert parse_recorder_topics(data) == ({"/a", "/b"}, {"/x"})
+    assert parse_recorder_topics(format_recorder_topics(None, {"/y": "err"})) == ("*", {"/y"})

@@ -94,3 +94,22 @@ class ReadyListener:
             have = {n.rsplit("/", 1)[-1] for n in self.names} | self.names
             return {e for e in expected if e not in have}
         return self.announcers() - self.names
+
+
+# ---------------------------------------------------------------- the recorder's part
+#: Latched: what the recorder records, for the plant's start barrier.
+RECORDER_TOPICS = "/recorder/topics"
+
+
+def format_recorder_topics(only, failed) -> str:
+    """"*" (every topic) or the topics it records, then "!topic" for each it cannot record."""
+    parts = ["*"] if only is None else sorted(only)
+    return ",".join(parts + [f"!{t}" for t in sorted(failed)])
+
+
+def parse_recorder_topics(data: str):
+    """(wanted, failed): wanted is "*" or a set of topics; failed the topics it cannot record."""
+    parts = [p for p in data.split(",") if p]
+    failed = {p[1:] for p in parts if p.startswith("!")}
+    wanted = {p for p in parts if not p.startswith("!")}
+    return ("*" if "*" in wanted else wanted), failed

@@ -23,6 +23,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from csad_common.bag import BagWriter, qos_dict
+from csad_common.ready import RECORDER_TOPICS, format_recorder_topics
 from csad_common.spin import make_executor
 
 SKIP = ("/parameter_events", "/rosout", "/recorder/progress", "/recorder/topics")
@@ -51,9 +52,9 @@ class Recorder(Node):
         # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
         from std_msgs.msg import String
         from csad_common.qos import LATCHED
-        self.pub_topics = self.create_publisher(String, "/recorder/topics", LATCHED)
-        self.pub_topics.publish(String(data="*" if self.only is None
-                                       else ",".join(sorted(self.only))))
+        self._string = String
+        self.pub_topics = self.create_publisher(String, RECORDER_TOPICS, LATCHED)
+        self._announce_topics()
         self._discover()
         # wall-clock timers: in lockstep, simulated time stands still while the plant waits
         steady = Clock_(clock_type=ClockType.STEADY_TIME)
@@ -93,10 +94,16 @@ class Recorder(Node):
                 self.bag.add_topic(topic, type_name, offered)
             except Exception as exc:  # noqa: BLE001 - a type we cannot load is reported, skipped
                 self.failed[topic] = str(exc)
+                self._announce_topics()
                 self.get_logger().warning(f"cannot record {topic} ({type_name}): {exc}")
                 continue
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_msg(t, data), qos, raw=True)
+
+    def _announce_topics(self):
+        """What it records: "*" or the topics, then "!topic" for each it cannot record."""
+        self.pub_topics.publish(self._string(data=format_recorder_topics(self.only,
+                                                                          self.failed)))
 
     def _on_msg(self, topic, data: bytes):
         now = self.get_clock().now().nanoseconds

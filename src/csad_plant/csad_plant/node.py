@@ -31,7 +31,8 @@ from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, sta
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
-from csad_common.ready import ReadyListener, links_matched
+from csad_common.ready import (RECORDER_TOPICS, ReadyListener, links_matched,
+                               parse_recorder_topics)
 from csad_common.spin import run as run_node
 from csad_common.stats import RollingStats
 from csad_model.config import param
@@ -83,7 +84,8 @@ class PlantNode(Node):
         self.sub_rec = self.create_subscription(Clock, "/recorder/progress",
                                                 self._on_recorder, 10)
         self.recorder_topics = None
-        self.sub_rec_topics = self.create_subscription(String, "/recorder/topics",
+        self.recorder_failed: set[str] = set()
+        self.sub_rec_topics = self.create_subscription(String, RECORDER_TOPICS,
                                                        self._on_recorder_topics, LATCHED)
         self.ready = ReadyListener(self)
         self.latency = RollingStats()       # realtime: sample published -> its force applied
@@ -157,8 +159,7 @@ class PlantNode(Node):
             self.counts["recorder_waits"] += 1
 
     def _on_recorder_topics(self, msg):
-        # "*": every topic; else the set the recorder was told to record
-        self.recorder_topics = "*" if msg.data == "*" else set(msg.data.split(","))
+        self.recorder_topics, self.recorder_failed = parse_recorder_topics(msg.data)
 
     def _unrecorded(self):
         """Topics with a publisher that the recorder records but has not subscribed yet."""
@@ -168,6 +169,8 @@ class PlantNode(Node):
                          "/recorder/topics"):
                 continue
             if self.recorder_topics != "*" and topic not in self.recorder_topics:
+                continue
+            if topic in self.recorder_failed:
                 continue
             if self.count_publishers(topic) == 0:
                 continue
