@@ -13,13 +13,6 @@ from csad_common.ready import ReadyAnnouncer, ReadyListener
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
-
-
 def _spin(ex, seconds, until=lambda: False):
     t_end = time.monotonic() + seconds
     while time.monotonic() < t_end and not until():

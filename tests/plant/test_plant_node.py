@@ -15,13 +15,6 @@ from csad_common.spin import make_executor
 pytestmark = pytest.mark.ros
 
 
-@pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
-
-
 def test_handshake_survives_a_late_answer_and_a_slow_subscriber(ros):
     from csad_plant.node import PlantNode
     plant = PlantNode(namespace="/csad", parameter_overrides=[

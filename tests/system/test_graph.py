@@ -14,13 +14,6 @@ pytestmark = pytest.mark.ros
 SMALL = {"guidance": {"size_m": 0.5}}
 
 
-@pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
-
-
 def _graph(law, handling, extra=None, profile="lab2"):
     ov = {"controller": {"law": law, "handling": handling}, "guidance": {"size_m": 0.5},
           "metrics": {"node.truth": True}}
