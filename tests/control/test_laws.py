@@ -108,3 +108,20 @@ def test_governor_rates_cancel_the_cross_term():
         z0 = np.array(cg.eta_i) - np.array(eta_t)
         z0[2] = csad_model.ssa(z0[2])
         assert np.allclose(q, np.array(CGConfig().K_a) * z0)
+
+
+def test_structured_regressor_products_equal_the_full_phi():
+    """The I&I products use Phi's sparsity; they must equal the 3 x 11 matrix of eq. 2.71."""
+    from csad_control.laws import _compact, _phi_mul, _phi_t_mul, ii_regressor
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        nu, psi = rng.uniform(-0.3, 0.3, 3), rng.uniform(-4, 4)
+        full = np.array(ii_regressor(tuple(nu), psi))
+        k = _compact(tuple(nu), psi)
+        th, y = rng.normal(size=11), rng.normal(size=3)
+        assert np.allclose(_phi_mul(k, th), full @ th, rtol=1e-14, atol=1e-15)
+        assert np.allclose(_phi_t_mul(k, y), full.T @ y, rtol=1e-14, atol=1e-15)
+        # dPhi: the constant yaw entry has no derivative
+        f2 = full.copy()
+        f2[2, 10] = 0.0
+        assert np.allclose(_phi_t_mul(k, y, one=0.0), f2.T @ y, rtol=1e-14, atol=1e-15)

@@ -192,13 +192,33 @@ def nominal_phi(model):
     return (p.Y_rv, p.Y_r, p.Y_vr, p.Y_rr, p.N_rv, p.N_r, p.N_vr, p.N_rr, 0.0, 0.0, 0.0)
 
 
-def _phi_mul(phi_rows, theta):
-    return tuple(sum(row[j] * theta[j] for j in range(11)) for row in phi_rows)
+def _compact(nu_body, psi):
+    """The non-zero entries of Phi (eq. 2.71): (|r|v, r, |v|r, |r|r, cos psi, sin psi).
+
+    Phi = [[0]*8 + [c, s, 0], [a, 0, 0, 0, 0, -s, c, 0], [0, 0, 0, 0, a, 0, 0, 1]] with
+    a = the first four; the products below use that structure instead of 3 x 11 loops.
+    """
+    u, v, r = nu_body
+    ar = r if r >= 0.0 else -r
+    av = v if v >= 0.0 else -v
+    return (ar * v, r, av * r, ar * r, math.cos(psi), math.sin(psi))
 
 
-def _phi_t_mul(phi_rows, y):
-    return tuple(phi_rows[0][j] * y[0] + phi_rows[1][j] * y[1] + phi_rows[2][j] * y[2]
-                 for j in range(11))
+def _phi_mul(k, theta, one=1.0):
+    """Phi theta for Phi in compact form ``k`` (``one``: the constant yaw entry, 0 for dPhi)."""
+    a0, a1, a2, a3, c, s = k
+    t = theta
+    return (c * t[8] + s * t[9],
+            a0 * t[0] + a1 * t[1] + a2 * t[2] + a3 * t[3] - s * t[8] + c * t[9],
+            a0 * t[4] + a1 * t[5] + a2 * t[6] + a3 * t[7] + one * t[10])
+
+
+def _phi_t_mul(k, y, one=1.0):
+    """Phi^T y (11 entries) for Phi in compact form ``k``."""
+    a0, a1, a2, a3, c, s = k
+    y0, y1, y2 = y
+    return (a0 * y1, a1 * y1, a2 * y1, a3 * y1, a0 * y2, a1 * y2, a2 * y2, a3 * y2,
+            c * y0 - s * y1, s * y0 + c * y1, one * y2)
 
 
 class IIAdaptation:
@@ -247,55 +267,63 @@ class IIAdaptation:
         return (fx, fy + sum(a[i] * p0[i] for i in range(4)),
                 fn + sum(a[i] * p0[4 + i] for i in range(4)))
 
-    def beta(self, phi_rows, z2):
+    def beta(self, k, z2):
         mz = _mvec(self.me, z2)
         gk = self.gains.gamma_k
-        pt = _phi_t_mul(phi_rows, mz)
+        pt = _phi_t_mul(k, mz)
         return tuple(gk[j] * pt[j] for j in range(11))
 
-    def theta(self, phi_rows, z2):
-        b = self.beta(phi_rows, z2)
-        th = tuple(self.phi_hat[j] + b[j] for j in range(11))
-        return self._project(th)
+    def theta(self, k, z2):
+        b = self.beta(k, z2)
+        ph = self.phi_hat
+        return self._project(tuple(ph[j] + b[j] for j in range(11)))
 
     def _project(self, th):
         pm, p0 = self.gains.phi_max, self.phi0
-        out = tuple(min(max(th[j], p0[j] - pm[j]), p0[j] + pm[j]) for j in range(11))
+        out = []
+        for j in range(11):
+            lo, hi, x = p0[j] - pm[j], p0[j] + pm[j], th[j]
+            out.append(lo if x < lo else (hi if x > hi else x))
+        out = tuple(out)
         self.saturated = out != th
         return out
 
     def step(self, dt_s, nu_body, psi, z2, dalpha, tau_applied):
         """Advance phi^ over dt_s with the applied force; returns the new theta."""
-        rows = ii_regressor(nu_body, psi)
+        k = _compact(nu_body, psi)
         mz = _mvec(self.me, z2)
-        if self._prev_phi is None or dt_s <= 0.0:
-            drows = ((0.0,) * 11,) * 3
-        else:
-            prev = self._prev_phi
-            drows = tuple(tuple((rows[i][j] - prev[i][j]) / dt_s for j in range(11))
-                          for i in range(3))
-        self._prev_phi = rows
-        th = self.theta(rows, z2)
+        prev = self._prev_phi
+        self._prev_phi = k
+        th = self.theta(k, z2)
         kf = self.known_forces(nu_body)
         ma = _mvec(self.me, dalpha)
-        pth = _phi_mul(rows, th)
-        e = tuple(tau_applied[i] - ma[i] - kf[i] + pth[i] for i in range(3))
-        a = _phi_t_mul(drows, mz)
-        b = _phi_t_mul(rows, e)
+        pth = _phi_mul(k, th)
+        e = (tau_applied[0] - ma[0] - kf[0] + pth[0], tau_applied[1] - ma[1] - kf[1] + pth[1],
+             tau_applied[2] - ma[2] - kf[2] + pth[2])
+        b = _phi_t_mul(k, e)
         gk = self.gains.gamma_k
-        new = tuple(self.phi_hat[j] - dt_s * gk[j] * (a[j] + b[j]) for j in range(11))
-        if not all(math.isfinite(x) for x in new):
+        ph = self.phi_hat
+        if prev is None or dt_s <= 0.0:
+            new = tuple(ph[j] - dt_s * gk[j] * b[j] for j in range(11))
+        else:
+            # dPhi: the finite difference of Phi over the tick (its constant entry: zero)
+            inv = 1.0 / dt_s
+            dk = tuple((k[i] - prev[i]) * inv for i in range(6))
+            a = _phi_t_mul(dk, mz, one=0.0)
+            new = tuple(ph[j] - dt_s * gk[j] * (a[j] + b[j]) for j in range(11))
+        if not math.isfinite(sum(new)):
             self.reset()
-            return self.theta(rows, z2)
+            return self.theta(k, z2)
         self.phi_hat = new
-        return self.theta(rows, z2)
+        return self.theta(k, z2)
 
     def tau(self, nu_body, psi, z2, dalpha, gains_nominal):
         """The I&I control law for the present theta."""
-        rows = ii_regressor(nu_body, psi)
-        th = self.theta(rows, z2)
+        k = _compact(nu_body, psi)
+        th = self.theta(k, z2)
         ma = _mvec(self.me, dalpha)
         kf = self.known_forces(nu_body)
         kz = velocity_feedback(self.me, z2, gains_nominal, linear=False)
-        pth = _phi_mul(rows, th)
-        return tuple(ma[i] + kf[i] - kz[i] - pth[i] for i in range(3))
+        pth = _phi_mul(k, th)
+        return (ma[0] + kf[0] - kz[0] - pth[0], ma[1] + kf[1] - kz[1] - pth[1],
+                ma[2] + kf[2] - kz[2] - pth[2])
