@@ -99,6 +99,8 @@ class ReadyListener:
 # ---------------------------------------------------------------- the recorder's part
 #: Latched: what the recorder records, for the plant's start barrier.
 RECORDER_TOPICS = "/recorder/topics"
+#: Topics the recorder never records (the graph's own bookkeeping and its own outputs).
+RECORDER_SKIP = ("/parameter_events", "/rosout", "/recorder/progress", RECORDER_TOPICS)
 
 
 def format_recorder_topics(only, failed) -> str:

@@ -21,12 +21,14 @@ import rclpy
 from rclpy.clock import Clock as Clock_, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 from csad_common.bag import BagWriter, qos_dict
-from csad_common.ready import RECORDER_TOPICS, format_recorder_topics
+from csad_common.qos import LATCHED
+from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
 from csad_common.spin import make_executor
 
-SKIP = ("/parameter_events", "/rosout", "/recorder/progress", "/recorder/topics")
+SKIP = RECORDER_SKIP
 
 
 def message_class(type_name: str):
@@ -50,9 +52,6 @@ class Recorder(Node):
         self.last_clock = None
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
-        from std_msgs.msg import String
-        from csad_common.qos import LATCHED
-        self._string = String
         self.pub_topics = self.create_publisher(String, RECORDER_TOPICS, LATCHED)
         self._announce_topics()
         self._discover()
@@ -102,7 +101,7 @@ class Recorder(Node):
 
     def _announce_topics(self):
         """What it records: "*" or the topics, then "!topic" for each it cannot record."""
-        self.pub_topics.publish(self._string(data=format_recorder_topics(self.only,
+        self.pub_topics.publish(String(data=format_recorder_topics(self.only,
                                                                           self.failed)))
 
     def _on_msg(self, topic, data: bytes):

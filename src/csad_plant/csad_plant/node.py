@@ -31,7 +31,7 @@ from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, sta
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
-from csad_common.ready import (RECORDER_TOPICS, ReadyListener, links_matched,
+from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
                                parse_recorder_topics)
 from csad_common.spin import run as run_node
 from csad_common.stats import RollingStats
@@ -165,8 +165,7 @@ class PlantNode(Node):
         """Topics with a publisher that the recorder records but has not subscribed yet."""
         out = []
         for topic, _ in self.get_topic_names_and_types():
-            if topic in ("/parameter_events", "/rosout", "/recorder/progress",
-                         "/recorder/topics"):
+            if topic in RECORDER_SKIP:
                 continue
             if self.recorder_topics != "*" and topic not in self.recorder_topics:
                 continue
