@@ -267,8 +267,9 @@ class PlantNode(Node):
                 f"{', '.join(sorted(self.ready.missing(expected))) or '-'}")
         else:
             self.get_logger().info(f"graph ready: {', '.join(sorted(self.ready.names)) or '-'}")
-        # a moment for the remaining endpoints of a graph without announcers
-        t_settle = time.monotonic() + (0.05 if self.ready.names else 0.3)
+        # a moment for the links the plant cannot see (e.g. controller -> recorder, whose
+        # subscription the controller may not have discovered when it announced)
+        t_settle = time.monotonic() + 0.3
         while time.monotonic() < t_settle and rclpy.ok():
             ex.spin_once(timeout_sec=0.02)
 
