@@ -10,7 +10,6 @@ Messages are logged at the receive time of the recorder's clock (simulated time 
 from __future__ import annotations
 
 import argparse
-import importlib
 import signal
 import sys
 import time
@@ -24,16 +23,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from csad_common.bag import BagWriter, qos_dict
+from csad_common.msgtypes import message_class
 from csad_common.qos import LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
 from csad_common.spin import make_executor
 
 SKIP = RECORDER_SKIP
-
-
-def message_class(type_name: str):
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 class Recorder(Node):
