@@ -8,6 +8,7 @@ from csad_model.config import ConfigError, param
 
 LAWS = ("npnv", "nplv", "l1", "ii")
 HANDLINGS = ("none", "mrs", "cg", "mrs+cg")
+DPHI_FORMS = ("midpoint", "backward")
 
 
 @dataclass(frozen=True)
@@ -40,7 +41,24 @@ class IIGains:
     gamma_k: tuple = param((6.0, 3.0, 6.0, 6.0, 6.0, 3.0, 6.0, 6.0, 0.3, 0.3, 0.3),
                            "Gamma_k diagonal (Table 3.2)", lo=0.0)
     phi_max: tuple = param((50.0,) * 8 + (10.0, 10.0, 5.0),
-                           "bound of |phi^ + beta| per parameter", lo=0.0)
+                           "bound of |phi^ + beta - phi_nominal| per parameter; its last three "
+                           "also bound |phi^| of the NED disturbance (N, N, N m)", lo=0.0,
+                           hi=1000.0)
+    phi_ratio: tuple = param((0.0, 4.0), "sign-preserving box of phi^ for a damping parameter: "
+                             "between phi_ratio[0] and phi_ratio[1] times its nominal value",
+                             lo=0.0, hi=100.0)
+    phi_zero_bound: float = param(2.0, "bound of |phi^| for a damping parameter whose nominal "
+                                  "value is zero (N s/m, N s, N m s, ...)", lo=0.0, hi=100.0)
+    dphi_form: str = param("midpoint", "discrete dPhi^T M z2 term: midpoint (noise has zero "
+                           "expected effect) or backward (the one-sided form, biased by "
+                           "-Gamma M sigma^2 / h per s; kept for comparison)",
+                           choices=DPHI_FORMS)
+
+    def validate(self):
+        lo, hi = self.phi_ratio
+        if not lo <= 1.0 <= hi:
+            raise ConfigError(f"ii.phi_ratio: [{lo}, {hi}] must hold the nominal value (ratio "
+                              "1), i.e. phi_ratio[0] <= 1 <= phi_ratio[1]")
 
 
 @dataclass(frozen=True)

@@ -267,6 +267,8 @@ class Controller:
         if cfg.law == "ii":
             d["phi_hat"] = self.ii.phi_hat
             d["theta_at_bound"] = self.ii.saturated
+            d["phi_hat_at_bound"] = self.ii.phi_at_bound
+            d["phi_hat_bound_ticks"] = self.ii.bound_ticks
         if cfg.uses_mrs:
             d["mrs_delta"] = self.mrs.delta
         if cfg.uses_cg:

@@ -234,29 +234,80 @@ class IIAdaptation:
 
     so that, with phi~ = theta - phi and M z2_dot = tau - M alpha_dot - C nu + g nu + Phi phi,
     d(phi~)/dt = -Gamma Phi^T Phi phi~ exactly: the estimate converges wherever Phi is exciting,
-    whatever the control law. dPhi is the time derivative of Phi along the measured nu and psi
-    (finite difference over the tick). The control law (replaces 2.83) is
+    whatever the control law. The control law (replaces 2.83) is
 
         tau = M alpha_dot + C(nu) nu - g(nu) nu - K2 z2 - Phi theta
 
     giving M z2_dot = -K2 z2 - Phi phi~. ``tau`` in the update is the force actually applied.
-    theta is kept inside the box |theta_i - phi_nominal_i| <= phi_max_i.
+
+    Discretisation (issue 12.1). The continuous law is d(theta) = Gamma Phi^T (M dz2 - e dt),
+    e = tau - M alpha_dot - C nu + g nu + Phi theta: the dPhi^T M z2 term of d(phi^) is there
+    only to cancel the dPhi part of d(beta) = Gamma (dPhi^T M z2 + Phi^T M dz2). Over a tick
+    of length h the update is (``dphi_form: midpoint``, the default)
+
+        phi^_k = phi^_{k-1} - Gamma (Phi_k - Phi_{k-1})^T (M z2_k + M z2_{k-1}) / 2
+                 - h Gamma Phi_k^T e_k
+
+    so that theta_k - theta_{k-1} = Gamma ((Phi_k + Phi_{k-1}) / 2)^T M (z2_k - z2_{k-1})
+    - h Gamma Phi_k^T e_k (before projection): the product rule telescopes exactly, and white
+    measurement noise n on r (in Phi and in z2) has zero expected effect, since
+    E[(n_k + n_{k-1}) (n_k - n_{k-1})] / 2 = 0. The one-sided form (``backward``) multiplies
+    the difference by M z2_k; theta then moves by Gamma Phi_{k-1}^T M (z2_k - z2_{k-1}), whose
+    mean is -Gamma M33 sigma_r^2 per tick in N_r: a drift of -Gamma M33 sigma_r^2 / h per
+    second (tests/control/test_ii_drift.py reproduces it and its absence).
+
+    Bounds (issue 12.2). phi^ itself is projected after every update: a damping parameter
+    stays between ``phi_ratio[0]`` and ``phi_ratio[1]`` times its nominal value (its sign is
+    kept; a parameter with a zero nominal value within +-``phi_zero_bound``), the disturbance
+    within +-``phi_max[8:]``. theta = phi^ + beta is kept inside the box
+    |theta_i - phi_nominal_i| <= phi_max_i. ``phi_at_bound`` / ``saturated`` say when either
+    projection is active (reported on /diagnostics).
     """
 
-    __slots__ = ("model", "gains", "phi_hat", "phi0", "_prev_phi", "saturated", "me")
+    __slots__ = ("model", "gains", "phi_hat", "phi0", "_prev_phi", "_prev_mz", "saturated",
+                 "me", "phi_lo", "phi_hi", "phi_at_bound", "bound_ticks", "_midpoint")
 
     def __init__(self, model, gains):
         self.model = model
         self.gains = gains
         self.me = model.m_entries()
         self.phi0 = nominal_phi(model)
+        lo, hi = [], []
+        r0, r1 = gains.phi_ratio
+        for j in range(11):
+            p = self.phi0[j]
+            if j >= 8:
+                b = gains.phi_max[j]
+                lo.append(-b)
+                hi.append(b)
+            elif p == 0.0:
+                lo.append(-gains.phi_zero_bound)
+                hi.append(gains.phi_zero_bound)
+            else:
+                a, b = r0 * p, r1 * p
+                lo.append(min(a, b))
+                hi.append(max(a, b))
+        self.phi_lo, self.phi_hi = tuple(lo), tuple(hi)
+        self._midpoint = gains.dphi_form == "midpoint"
         self.phi_hat = self.phi0
         self._prev_phi = None
+        self._prev_mz = None
         self.saturated = False
+        self.phi_at_bound = False
+        self.bound_ticks = 0
 
     def reset(self, theta=None):
-        self.phi_hat = tuple(theta) if theta is not None else self.phi0
+        self.phi_hat = self._bound_phi(theta) if theta is not None else self.phi0
         self._prev_phi = None
+        self._prev_mz = None
+
+    def _bound_phi(self, ph):
+        """Projection of phi^ on its sign-preserving box (sets ``phi_at_bound``)."""
+        lo, hi = self.phi_lo, self.phi_hi
+        out = tuple(lo[j] if ph[j] < lo[j] else (hi[j] if ph[j] > hi[j] else float(ph[j]))
+                    for j in range(11))
+        self.phi_at_bound = out != tuple(ph)
+        return out
 
     def known_forces(self, nu_body):
         """C(nu) nu - g(nu) nu = C nu + D nu + Phi_d phi_d,nominal (the known part)."""
@@ -292,8 +343,8 @@ class IIAdaptation:
         """Advance phi^ over dt_s with the applied force; returns the new theta."""
         k = _compact(nu_body, psi)
         mz = _mvec(self.me, z2)
-        prev = self._prev_phi
-        self._prev_phi = k
+        prev, prev_mz = self._prev_phi, self._prev_mz
+        self._prev_phi, self._prev_mz = k, mz
         th = self.theta(k, z2)
         kf = self.known_forces(nu_body)
         ma = _mvec(self.me, dalpha)
@@ -306,15 +357,22 @@ class IIAdaptation:
         if prev is None or dt_s <= 0.0:
             new = tuple(ph[j] - dt_s * gk[j] * b[j] for j in range(11))
         else:
-            # dPhi: the finite difference of Phi over the tick (its constant entry: zero)
-            inv = 1.0 / dt_s
-            dk = tuple((k[i] - prev[i]) * inv for i in range(6))
-            a = _phi_t_mul(dk, mz, one=0.0)
-            new = tuple(ph[j] - dt_s * gk[j] * (a[j] + b[j]) for j in range(11))
+            # h dPhi^T (M z2): the difference of Phi over the tick (its constant entry: zero)
+            # times M z2 at the midpoint of the tick (see the class docstring), or at its end
+            dk = tuple(k[i] - prev[i] for i in range(6))
+            if self._midpoint:
+                mz_mid = (0.5 * (mz[0] + prev_mz[0]), 0.5 * (mz[1] + prev_mz[1]),
+                          0.5 * (mz[2] + prev_mz[2]))
+            else:
+                mz_mid = mz
+            a = _phi_t_mul(dk, mz_mid, one=0.0)
+            new = tuple(ph[j] - gk[j] * (a[j] + dt_s * b[j]) for j in range(11))
         if not math.isfinite(sum(new)):
             self.reset()
             return self.theta(k, z2)
-        self.phi_hat = new
+        self.phi_hat = self._bound_phi(new)
+        if self.phi_at_bound:
+            self.bound_ticks += 1
         return self.theta(k, z2)
 
     def tau(self, nu_body, psi, z2, dalpha, gains_nominal):

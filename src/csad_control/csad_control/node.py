@@ -164,7 +164,8 @@ class ControllerNode(Node):
         if self.params.last_rejection:
             d["last_rejection"] = self.params.last_rejection
         level = dg.ERROR if self.safe_reason else dg.OK
-        bounds = d.get("w_hat_at_bound") or d.get("theta_at_bound")
+        bounds = (d.get("w_hat_at_bound") or d.get("theta_at_bound")
+                  or d.get("phi_hat_at_bound"))
         if bounds and level == dg.OK:
             level = dg.WARN
         msg = self.safe_reason or f"{d['law']} with {d['handling']}" + (
