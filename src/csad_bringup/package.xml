@@ -13,6 +13,9 @@
   <exec_depend>csad_guidance</exec_depend>
   <exec_depend>csad_metrics</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

@@ -22,7 +22,8 @@ setup(
     entry_points={
         "console_scripts": [
             "twin=csad_bringup.twin:main",
-            "campaign=csad_bringup.campaign:main"
+            "campaign=csad_bringup.campaign:main",
+            "study=csad_bringup.study:main",
         ],
     },
 )
