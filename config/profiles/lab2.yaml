@@ -32,6 +32,7 @@
     capture_rate_hz: 50.0
 /**/controller:
   ros__parameters:
+    actuator_limit: [3.436, 1.979, 1.728]   # the plant's thrusters.limit: above it, WARN
     law: l1
     handling: mrs
     vessel: lab2_table44

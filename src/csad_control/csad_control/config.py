@@ -15,23 +15,34 @@ DPHI_FORMS = ("midpoint", "backward")
 class NominalGains:
     """Gains of the cascaded NP-NV / NP-LV law, eqs. (2.53)-(2.54) and paper (32), (35)."""
 
-    gamma1: tuple = param((0.08, 0.08, 0.0698), "Gamma_1 diagonal (1/s scaled by Delta)", lo=0.0)
-    gamma2: tuple = param((0.2, 0.2, 0.1745), "Gamma_2 = diag(gamma2) M (1/s)", lo=0.0)
-    delta_p: float = param(0.5, "Delta_p of K1, position (m)", lo=0.0, lo_open=True)
-    delta_psi: float = param(0.5, "Delta_psi of K1, heading (rad)", lo=0.0, lo_open=True)
-    delta_v: float = param(0.7, "Delta_v of K2, linear velocity (m/s)", lo=0.0, lo_open=True)
-    delta_r: float = param(1.0, "Delta_r of K2, yaw rate (rad/s)", lo=0.0, lo_open=True)
+    gamma1: tuple = param((0.08, 0.08, 0.0698), "Gamma_1 diagonal (m/s, m/s, rad/s: K1 z1 "
+                          "saturates at gamma1); at most 2 (the CSAD's top speed is ~0.5 m/s)",
+                          lo=0.0, hi=2.0)
+    gamma2: tuple = param((0.2, 0.2, 0.1745), "Gamma_2 = diag(gamma2) M (1/s); at most 10 "
+                          "(the law is sampled at 10 Hz: gamma2 * 0.1 s < 1)", lo=0.0, hi=10.0)
+    delta_p: float = param(0.5, "Delta_p of K1, position (m); at most the basin's 100 m",
+                           lo=0.0, lo_open=True, hi=100.0)
+    delta_psi: float = param(0.5, "Delta_psi of K1, heading (rad); at most 10", lo=0.0,
+                             lo_open=True, hi=10.0)
+    delta_v: float = param(0.7, "Delta_v of K2, linear velocity (m/s); at most 10", lo=0.0,
+                           lo_open=True, hi=10.0)
+    delta_r: float = param(1.0, "Delta_r of K2, yaw rate (rad/s); at most 10", lo=0.0,
+                           lo_open=True, hi=10.0)
 
 
 @dataclass(frozen=True)
 class L1Gains:
     """State predictor and adaptation of the L1 law, eqs. (2.57)-(2.62) as corrected in ERRATA."""
 
-    l1: float = param((2 * math.pi) ** 2, "predictor gain L1 = l1 I (1/s)", lo=0.0, lo_open=True)
-    l2: float = param(14.4 * math.pi, "predictor gain L2 = l2 I (1/s); Table 4.6: 14.4 pi",
-                      lo=0.0, lo_open=True)
-    gamma_w: float = param((20 * math.pi) ** 2 / 4, "adaptation gain gamma_w", lo=0.0)
-    w_max: tuple = param((10.0, 10.0, 5.0), "bound of |w^| per DOF, NED (N, N, N m)", lo=0.0)
+    l1: float = param((2 * math.pi) ** 2, "predictor gain L1 = l1 I (1/s); at most 200 (explicit "
+                      "Euler at the 100 Hz tick is unstable above 2/h)", lo=0.0, lo_open=True,
+                      hi=200.0)
+    l2: float = param(14.4 * math.pi, "predictor gain L2 = l2 I (1/s); Table 4.6: 14.4 pi; at "
+                      "most 200 (explicit Euler at 100 Hz)", lo=0.0, lo_open=True, hi=200.0)
+    gamma_w: float = param((20 * math.pi) ** 2 / 4, "adaptation gain gamma_w; at most 1e5",
+                           lo=0.0, hi=1e5)
+    w_max: tuple = param((10.0, 10.0, 5.0), "bound of |w^| per DOF, NED (N, N, N m); at most "
+                         "100 (30 times the CSAD's largest thrust)", lo=0.0, hi=100.0)
 
 
 @dataclass(frozen=True)
@@ -39,7 +50,7 @@ class IIGains:
     """Immersion and Invariance adaptation, eqs. (2.69)-(2.86) derived anew (see laws.py)."""
 
     gamma_k: tuple = param((6.0, 3.0, 6.0, 6.0, 6.0, 3.0, 6.0, 6.0, 0.3, 0.3, 0.3),
-                           "Gamma_k diagonal (Table 3.2)", lo=0.0)
+                           "Gamma_k diagonal (Table 3.2); at most 1000", lo=0.0, hi=1000.0)
     phi_max: tuple = param((50.0,) * 8 + (10.0, 10.0, 5.0),
                            "bound of |phi^ + beta - phi_nominal| per parameter; its last three "
                            "also bound |phi^| of the NED disturbance (N, N, N m)", lo=0.0,
@@ -65,21 +76,24 @@ class IIGains:
 class MRSConfig:
     """Magnitude-rate saturation, eq. (2.34) / paper (24)."""
 
-    sat_m: tuple = param((2.0, 1.5, 1.0), "magnitude limits [X, Y, N] (N, N, N m)",
-                         lo=0.0, lo_open=True)
-    sat_r: tuple = param((1.9, 1.1, 0.8), "rate limits (N/s, N/s, N m/s)", lo=0.0, lo_open=True)
-    rate_factor: float = param(1.0, "factor on sat_r (Table 4.1 runs: 1.2, 1.5)", lo=0.0,
-                               lo_open=True)
-    K: tuple = param((4.0, 3.0, 2.0), "tracking gain K diagonal (1/s)", lo=0.0, lo_open=True)
+    sat_m: tuple = param((2.0, 1.5, 1.0), "magnitude limits [X, Y, N] (N, N, N m); at most 50 "
+                         "(15 times the CSAD's largest thrust)", lo=0.0, lo_open=True, hi=50.0)
+    sat_r: tuple = param((1.9, 1.1, 0.8), "rate limits (N/s, N/s, N m/s); at most 100", lo=0.0,
+                         lo_open=True, hi=100.0)
+    rate_factor: float = param(1.0, "factor on sat_r (Table 4.1 runs: 1.2, 1.5); at most 10",
+                               lo=0.0, lo_open=True, hi=10.0)
+    K: tuple = param((4.0, 3.0, 2.0), "tracking gain K diagonal (1/s); at most 50 (K h < 1 at "
+                     "the 100 Hz tick)", lo=0.0, lo_open=True, hi=50.0)
 
 
 @dataclass(frozen=True)
 class CGConfig:
     """Command governor, eqs. (2.26)-(2.33) in the reading of ERRATA."""
 
-    K_a: tuple = param((0.01, 0.01, 0.05), "K_a diagonal (1/s), Table 4.6 first row", lo=0.0)
-    K_b: tuple = param((0.05, 0.05, 0.01), "K_b diagonal (1/s), Table 4.6 second row",
-                       lo=0.0, lo_open=True)
+    K_a: tuple = param((0.01, 0.01, 0.05), "K_a diagonal (1/s), Table 4.6 first row; at most 10",
+                       lo=0.0, hi=10.0)
+    K_b: tuple = param((0.05, 0.05, 0.01), "K_b diagonal (1/s), Table 4.6 second row; at most "
+                       "10", lo=0.0, lo_open=True, hi=10.0)
 
 
 @dataclass(frozen=True)
@@ -96,6 +110,10 @@ class ControlConfig:
     switch_step_fraction: float = param(0.02, "without MRS: largest step of the applied force "
                                         "per tick after a switch, as a fraction of sat_m",
                                         lo=0.0, lo_open=True, hi=1.0)
+    actuator_limit: tuple = param((0.0, 0.0, 0.0), "what the thrusters give [X, Y, N] (N, N, "
+                                  "N m; the plant's thrusters.limit); an applied force above it "
+                                  "is reported on /diagnostics (WARN); 0: not checked",
+                                  lo=0.0, hi=50.0)
     nominal: NominalGains = NominalGains()
     l1: L1Gains = L1Gains()
     ii: IIGains = IIGains()

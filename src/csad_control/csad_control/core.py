@@ -72,6 +72,8 @@ class Controller:
         self.resets = 0
         self._cg_rate = ZERO
         self._safe = False
+        self.over_limit_ticks = 0                 # applied force above actuator_limit (total)
+        self._window = [0, 0, [0.0, 0.0, 0.0]]    # ticks, ticks over, peak |tau| since taken
 
     def _build_parts(self, cfg):
         self.l1 = L1Adaptation(self.model, cfg.l1)
@@ -236,9 +238,33 @@ class Controller:
             applied = self.tau_c
         applied = self.limiter.apply(applied_before, applied)
         self.tau_applied = applied
+        self._check_demand(applied)
         self.tau_desired = self.tau_c
         return ControlOutput(applied, self.tau_c, self.cg.eta_i if cfg.uses_cg else None,
                              due, False, info)
+
+    def _check_demand(self, tau):
+        """Count a force above what the thrusters give (``actuator_limit``; issue 10.6)."""
+        w = self._window
+        w[0] += 1
+        pk = w[2]
+        lim = self.config.actuator_limit
+        over = False
+        for i in range(3):
+            a = tau[i] if tau[i] >= 0.0 else -tau[i]
+            if a > pk[i]:
+                pk[i] = a
+            if lim[i] > 0.0 and a > lim[i]:
+                over = True
+        if over:
+            w[1] += 1
+            self.over_limit_ticks += 1
+
+    def take_demand(self):
+        """(ticks, ticks above actuator_limit, peak |tau_applied| per DOF) since the last call."""
+        w = self._window
+        self._window = [0, 0, [0.0, 0.0, 0.0]]
+        return w[0], w[1], tuple(w[2])
 
     def safe_step(self, t_s: float) -> ControlOutput:
         """Ramp the applied force to zero (stale or lost estimate): at sat_r with MRS, else at
@@ -260,7 +286,8 @@ class Controller:
     def diagnostics(self) -> dict:
         cfg = self.config
         d = {"law": cfg.law, "handling": cfg.handling, "switches": self.switches,
-             "resets": self.resets, "safe_stop": self._safe}
+             "resets": self.resets, "safe_stop": self._safe,
+             "over_limit_ticks": self.over_limit_ticks}
         if cfg.law == "l1":
             d["w_hat_ned"] = self.l1.w_hat
             d["w_hat_at_bound"] = self.l1.saturated

@@ -8,7 +8,12 @@ standard parameter services; the switch is bumpless and an unknown name is refus
 
 Safety: an estimate older than ``node.max_estimate_age_s`` (checked on the node's clock) or
 flagged lost (pose variance >= 1e4) makes the force ramp to zero, with a diagnostic error;
-non-finite inputs are refused and counted.
+non-finite inputs are refused and counted. Stamps follow the one policy of
+``csad_common.stamps``: an estimate or target stamped more than ``node.max_future_s`` ahead of
+the node's clock is refused and counted (``refused_future``, WARN) and never becomes the latest
+answered stamp; the watchdog counts an estimate ahead of the clock (a negative age) as stale.
+An applied force above ``actuator_limit`` (what the thrusters give) is reported at WARN with
+the peak and the share of ticks.
 """
 from __future__ import annotations
 
@@ -22,6 +27,7 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
+from csad_common import stamps
 from csad_common.msgs import (LOST_VARIANCE, finite, odom_to_state, stamp_to_ns, stamp_to_s,
                               target_from_msg, target_msg, wrench_msg, ns_to_stamp)
 from csad_common.params import ConfigParameters
@@ -43,6 +49,9 @@ class ControllerNodeConfig:
     diagnostics_period_s: float = param(1.0, "period of /diagnostics (s)", lo=0.01, hi=60.0)
     max_pending: int = param(200, "estimates or targets kept while waiting for their pair",
                              lo=1, hi=100000)
+    max_future_s: float = param(stamps.DEFAULT_MAX_FUTURE_S, "a stamp more than this ahead of "
+                                "the node's clock is refused (s; csad_common.stamps)", lo=0.0,
+                                hi=10.0)
 
 
 class ControllerNode(Node):
@@ -65,9 +74,11 @@ class ControllerNode(Node):
         self.last_eta = self.last_nu = None
         self.last_est_ns: int | None = None
         self.answered_ns = -1
-        self.counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0, "safe_steps": 0,
-                       "lost": 0, "law_errors": 0}
+        self.counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
+                       "refused_future": 0, "safe_steps": 0, "lost": 0, "law_errors": 0}
+        self._future_reported = 0
         self.safe_reason = ""
+        self.last_future = ""
         self.create_timer(self.node_params.config.watchdog_period_s, self._on_watchdog)
         self.create_timer(self.node_params.config.diagnostics_period_s, self._diagnostics)
         c = self.params.config
@@ -87,6 +98,8 @@ class ControllerNode(Node):
         if not finite(eta, nu):
             self.counts["refused_nonfinite"] += 1
             return
+        if self._from_future(ns):
+            return
         if ns <= self.answered_ns:
             self.counts["refused_old"] += 1
             return
@@ -104,9 +117,21 @@ class ControllerNode(Node):
             self.counts["refused_nonfinite"] += 1
             return
         ns = stamp_to_ns(msg.header.stamp)
+        if self._from_future(ns):
+            return
         self.targets[ns] = Target(eta, deta, ddeta)
         self._trim(self.targets)
         self._try(ns)
+
+    def _from_future(self, ns: int) -> bool:
+        """Refuse (and count) a stamp too far ahead of the node's clock."""
+        now = self.get_clock().now().nanoseconds
+        tol = stamps.s_to_ns(self.node_params.config.max_future_s)
+        if stamps.check_stamp(ns, now, max_future_ns=tol) == stamps.FUTURE:
+            self.counts["refused_future"] += 1
+            self.last_future = f"stamp {(ns - now) * 1e-9:.3f} s ahead of the clock refused"
+            return True
+        return False
 
     def _trim(self, d):
         while len(d) > self.node_params.config.max_pending:
@@ -148,11 +173,17 @@ class ControllerNode(Node):
 
     def _on_watchdog(self):
         now = self.get_clock().now()
-        if self.last_est_ns is None:
-            return
-        age = (now.nanoseconds - self.last_est_ns) * 1e-9
+        if self.last_est_ns is None or now.nanoseconds <= 0:
+            return                                # no estimate yet, or the clock is unknown
+        tol = stamps.s_to_ns(self.node_params.config.max_future_s)
+        age = stamps.age_s(now.nanoseconds, self.last_est_ns, max_future_ns=tol)
         if age > self.node_params.config.max_estimate_age_s:
-            self.safe_reason = f"estimate is {age:.2f} s old"
+            if age == float("inf"):
+                self.safe_reason = (f"last estimate stamped "
+                                    f"{(self.last_est_ns - now.nanoseconds) * 1e-9:.2f} s ahead "
+                                    "of the clock: stale")
+            else:
+                self.safe_reason = f"estimate is {age:.2f} s old"
             out = self.core.safe_step(now.nanoseconds * 1e-9)
             self.counts["safe_steps"] += 1
             self.pub_tau.publish(wrench_msg(out.tau_applied, now.to_msg()))
@@ -166,10 +197,23 @@ class ControllerNode(Node):
         level = dg.ERROR if self.safe_reason else dg.OK
         bounds = (d.get("w_hat_at_bound") or d.get("theta_at_bound")
                   or d.get("phi_hat_at_bound"))
-        if bounds and level == dg.OK:
+        notes = []
+        if bounds:
+            notes.append("adaptive estimate at its bound")
+        ticks, over, peak = self.core.take_demand()
+        lim = self.core.config.actuator_limit
+        if over:
+            notes.append(f"applied force above the actuator limit in {over} of {ticks} ticks: "
+                         f"peak [{peak[0]:.2f}, {peak[1]:.2f}, {peak[2]:.2f}] against "
+                         f"[{lim[0]:.2f}, {lim[1]:.2f}, {lim[2]:.2f}] (N, N, N m)")
+        d["demand_peak"] = peak
+        fut = self.counts["refused_future"] - self._future_reported
+        self._future_reported = self.counts["refused_future"]
+        if fut:
+            notes.append(f"{fut} stamp(s) ahead of the clock refused ({self.last_future})")
+        if notes and level == dg.OK:
             level = dg.WARN
-        msg = self.safe_reason or f"{d['law']} with {d['handling']}" + (
-            "; adaptive estimate at its bound" if bounds else "")
+        msg = "; ".join([self.safe_reason or f"{d['law']} with {d['handling']}"] + notes)
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(),
                                        dg.status("csad/controller", level, msg, d)))
 
