@@ -125,3 +125,21 @@ def test_structured_regressor_products_equal_the_full_phi():
         f2 = full.copy()
         f2[2, 10] = 0.0
         assert np.allclose(_phi_t_mul(k, y, one=0.0), f2.T @ y, rtol=1e-14, atol=1e-15)
+
+
+def test_mrs_tau_c_rate_held_is_one_clipped_spike_spread_a_ramp():
+    """Issue 12.4: a law update of +1 N (held 0.1 s) seen by the MRS at a 100 Hz tick."""
+    base = dict(sat_m=(10.0, 10.0, 10.0), sat_r=(50.0, 50.0, 50.0), K=(1e-6, 1e-6, 1e-6))
+    held = MagnitudeRateSaturation(MRSConfig(**base), 0.1)
+    spread = MagnitudeRateSaturation(MRSConfig(**base, tau_c_rate="spread"), 0.1)
+    for m in (held, spread):
+        m.reset((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    out_h, out_s = [], []
+    for _ in range(10):
+        out_h.append(held.step(0.01, (1.0, 0.0, 0.0))[0])
+        out_s.append(spread.step(0.01, (1.0, 0.0, 0.0))[0])
+    # held: d(tau_c) = 100 N/s on the first tick, clipped to 50 N/s, then zero
+    assert out_h[0] == pytest.approx(0.5, abs=1e-5)
+    assert out_h[-1] == pytest.approx(0.5, abs=1e-5)
+    # spread: 10 N/s over the period, a ramp that reaches the new value at its end
+    assert np.allclose(out_s, [0.1 * (k + 1) for k in range(10)], atol=1e-5)

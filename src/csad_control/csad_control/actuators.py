@@ -13,23 +13,48 @@ class MagnitudeRateSaturation:
 
         d(delta) = sat_r(d(tau_c) + K (tau_c - delta)),   tau_mrs = sat_m(delta)
 
-    d(tau_c) by backward difference. The state delta may exceed the magnitude bound; the output
-    never does, and it never changes by more than sat_r * dt in a tick.
+    The state delta may exceed the magnitude bound; the output never does, and it never
+    changes by more than sat_r * dt in a tick.
+
+    d(tau_c), issue 12.4. The law output tau_c is recomputed at 10 Hz and held; the MRS runs at
+    the 100 Hz tick (Section 2.3.1: "the state prediction runs at 100 Hz while the control
+    system runs at 10 Hz"). Two readings of d(tau_c):
+
+    - ``held`` (default): the backward difference at the tick of the held signal, as a
+      derivative block after a zero-order hold computes it: zero between law updates and one
+      spike of (change / tick) at each update, which sat_r clips. The MRS then acts as a rate
+      limiter towards tau_c, and the control signal is smoother and smaller than the law's:
+      the thesis' evidence is this reading's. Its text says the MRS "contributes to a smoother
+      and amplitude-wise smaller control signal" (paper, Fig. 7; the control-input Figures
+      4.36/4.39 of Chapter 4 are described the same way) and its tables have MRS lower the
+      wear IADC: 62 -> 41 (Table 3.3, L1), 61 -> 46 (I&I), 127 -> 97 (Table 4.7), and for
+      session 2 it states that L1-MRS "has reduced control rate metric IADC ... than the
+      nominal NP-NV" (97 against 107). Measured (twin, lab2, seed 1): L1-MRS IADC 138 held,
+      286 spread, against NP-NV 259 and unconstrained L1 314; IAE 48.0 vs 48.4. Only the
+      held reading keeps L1-MRS below NP-NV.
+    - ``spread``: each change of tau_c spread over the control period as a constant rate
+      (change / control_period_s) until the next update: d(tau_c) as the slope of the
+      piecewise-linear signal. Kept as an option.
     """
 
-    __slots__ = ("sat_m", "sat_r", "K", "delta", "_tau_c_prev")
+    __slots__ = ("sat_m", "sat_r", "K", "delta", "_tau_c_prev", "_spread", "_period",
+                 "_rate")
 
-    def __init__(self, cfg):
+    def __init__(self, cfg, control_period_s: float = 0.1):
         self.sat_m = cfg.sat_m
         self.sat_r = tuple(r * cfg.rate_factor for r in cfg.sat_r)
         self.K = cfg.K
         self.delta = (0.0, 0.0, 0.0)
         self._tau_c_prev = None
+        self._spread = cfg.tau_c_rate == "spread"
+        self._period = float(control_period_s)
+        self._rate = (0.0, 0.0, 0.0)
 
     def reset(self, tau_applied=(0.0, 0.0, 0.0), tau_c=None):
         """Bumpless start: the state takes the force being applied."""
         self.delta = tuple(float(x) for x in tau_applied)
         self._tau_c_prev = None if tau_c is None else tuple(float(x) for x in tau_c)
+        self._rate = (0.0, 0.0, 0.0)
 
     @property
     def output(self):
@@ -40,7 +65,16 @@ class MagnitudeRateSaturation:
         prev = self._tau_c_prev if self._tau_c_prev is not None else tau_c
         self._tau_c_prev = tau_c
         d, K, sr = self.delta, self.K, self.sat_r
-        if dt_s > 0.0:
+        if self._spread and dt_s > 0.0:
+            if tau_c != prev:                     # a law update: its slope until the next
+                inv = 1.0 / self._period
+                self._rate = ((tau_c[0] - prev[0]) * inv, (tau_c[1] - prev[1]) * inv,
+                              (tau_c[2] - prev[2]) * inv)
+            q = self._rate
+            r0 = _clip(q[0] + K[0] * (tau_c[0] - d[0]), sr[0])
+            r1 = _clip(q[1] + K[1] * (tau_c[1] - d[1]), sr[1])
+            r2 = _clip(q[2] + K[2] * (tau_c[2] - d[2]), sr[2])
+        elif dt_s > 0.0:
             inv = 1.0 / dt_s
             r0 = _clip((tau_c[0] - prev[0]) * inv + K[0] * (tau_c[0] - d[0]), sr[0])
             r1 = _clip((tau_c[1] - prev[1]) * inv + K[1] * (tau_c[1] - d[1]), sr[1])

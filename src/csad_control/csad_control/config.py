@@ -84,6 +84,10 @@ class MRSConfig:
                                lo=0.0, lo_open=True, hi=10.0)
     K: tuple = param((4.0, 3.0, 2.0), "tracking gain K diagonal (1/s); at most 50 (K h < 1 at "
                      "the 100 Hz tick)", lo=0.0, lo_open=True, hi=50.0)
+    tau_c_rate: str = param("held", "d(tau_c) of the law output held over control_period_s: "
+                            "held (difference at the tick: one spike per law update, clipped "
+                            "by sat_r; the thesis' reading, see actuators.py) or spread (each "
+                            "change spread over the control period)", choices=("held", "spread"))
 
 
 @dataclass(frozen=True)

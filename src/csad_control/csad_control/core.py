@@ -78,7 +78,7 @@ class Controller:
     def _build_parts(self, cfg):
         self.l1 = L1Adaptation(self.model, cfg.l1)
         self.ii = IIAdaptation(self.model, cfg.ii)
-        self.mrs = MagnitudeRateSaturation(cfg.mrs)
+        self.mrs = MagnitudeRateSaturation(cfg.mrs, cfg.control_period_s)
         self.cg = CommandGovernor(cfg.cg)
 
     # ------------------------------------------------------------------ configuration
@@ -121,8 +121,9 @@ class Controller:
             th = self.ii.phi_hat
             self.ii = IIAdaptation(self.model, new.ii)
             self.ii.reset(th)
-        if new.mrs != old.mrs or (new.uses_mrs and not old.uses_mrs):
-            self.mrs = MagnitudeRateSaturation(new.mrs)
+        if (new.mrs != old.mrs or new.control_period_s != old.control_period_s
+                or (new.uses_mrs and not old.uses_mrs)):
+            self.mrs = MagnitudeRateSaturation(new.mrs, new.control_period_s)
             self.mrs.reset(self.tau_applied, self.tau_c)
         if new.cg != old.cg:
             eta_i = self.cg.eta_i
