@@ -1,0 +1,527 @@
+"""``ros2 run csad_metrics live [--host H] [--port P]``: the graph live in the Foxglove app.
+
+A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
+
+- every topic it discovers (any type, as the recorder does) is advertised as a ``cdr`` channel
+  with its ``ros2msg`` schema (csad_common.msgdefs, the bags' definitions), so the app decodes
+  it as it decodes our bags; a topic is subscribed in ROS only while a client subscribes to its
+  channel (best effort, so a slow or killed bridge never holds a publisher back; latched topics
+  reliable and transient-local, so their last value arrives);
+- ``/clock`` drives the Time capability (simulation); messages are stamped with the newest
+  ``/clock`` (wall time when there is none);
+- the Parameters capability is the nodes' ROS parameters through the standard parameter
+  services (``/csad/controller.law``: node, dot, parameter); a refusal comes back with the
+  node's reason as an error status in the app, the parameter keeps its value;
+- the Services capability offers the graph's std_srvs/Trigger services (guidance's
+  ``~/start``, ``~/stop``, ``~/reset``);
+- its own channel ``/csad/live/scene`` (foxglove.SceneUpdate) draws the ship's outline at the
+  estimate, its path, the target and the governed reference in ``map_ned``.
+
+Binds 127.0.0.1 unless ``--host`` says otherwise (with a warning: it exposes the graph).
+Prints ``live: ws://HOST:PORT (open in Foxglove: ...)`` on start; SIGINT/SIGTERM end it cleanly.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import foxglove
+import rclpy
+from foxglove import MessageSchema, Parameter as FgParameter, ParameterType as FgType, Schema, \
+    Service, ServiceSchema, StatusLevel
+from foxglove.channels import SceneUpdateChannel
+from foxglove.websocket import Capability
+from rcl_interfaces.msg import Parameter as RosParameter, ParameterValue
+from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+
+from csad_common.spin import make_executor
+
+from . import live_core as core
+from .plot import SHIP_B, SHIP_L
+from .record import message_class
+
+LAYOUT = "config/foxglove/csad_dp.json"
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
+                         reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.VOLATILE)
+LATCHED_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                            reliability=ReliabilityPolicy.RELIABLE,
+                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def _fg_parameter(name, type_code, value):
+    """A foxglove Parameter from a ROS value (numbers keep their float type)."""
+    v = core.from_ros(type_code, value)
+    if v is None:
+        return FgParameter(name)
+    if type_code == core.DOUBLE:
+        return FgParameter(name, value=v, type=FgType.Float64)
+    if type_code == core.DOUBLE_ARRAY:
+        return FgParameter(name, value=v, type=FgType.Float64Array)
+    if type_code == core.BYTE_ARRAY:
+        return FgParameter(name, value=v, type=FgType.ByteArray)
+    return FgParameter(name, value=v)
+
+
+def _ros_fields(pv: ParameterValue):
+    return pv.type, getattr(pv, core.VALUE_FIELD[pv.type]) if pv.type in core.VALUE_FIELD \
+        else None
+
+
+class Gateway:
+    """Parameter and service calls for the app, on a node and executor of their own (the SDK
+    calls back from its own threads; one call at a time, under a lock)."""
+
+    def __init__(self, own_names, timeout_s: float = 2.0):
+        self.node = Node("live_gateway")
+        self.ex = SingleThreadedExecutor()
+        self.ex.add_node(self.node)
+        self.lock = threading.Lock()
+        self.timeout_s = timeout_s
+        self.own = set(own_names) | {self.node.get_fully_qualified_name()}
+        self.clients = {}
+
+    def _client(self, srv, name):
+        key = (srv, name)
+        if key not in self.clients:
+            self.clients[key] = self.node.create_client(srv, name)
+        return self.clients[key]
+
+    def _call(self, srv, name, request):
+        cli = self._client(srv, name)
+        if not cli.wait_for_service(timeout_sec=self.timeout_s):
+            raise core.LiveError(f"no service {name}")
+        fut = cli.call_async(request)
+        self.ex.spin_until_future_complete(fut, timeout_sec=self.timeout_s)
+        if not fut.done() or fut.result() is None:
+            raise core.LiveError(f"{name} did not answer within {self.timeout_s:g} s")
+        return fut.result()
+
+    def nodes(self):
+        out = []
+        for name, ns in self.node.get_node_names_and_namespaces():
+            fq = ns.rstrip("/") + "/" + name
+            if fq not in self.own and not name.startswith("_"):
+                out.append(fq)
+        return sorted(set(out))
+
+    def _get(self, node, names):
+        """[(type, value)] of ``names`` on ``node``."""
+        res = self._call(GetParameters, f"{node}/get_parameters",
+                         GetParameters.Request(names=list(names)))
+        return [_ros_fields(v) for v in res.values]
+
+    def get(self, names):
+        """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
+        one-line errors of the names it could not read."""
+        errors = []
+        with self.lock:
+            if names:
+                wanted = core.group_by_node(names)
+            else:
+                wanted = {}
+                for node in self.nodes():
+                    try:
+                        res = self._call(ListParameters, f"{node}/list_parameters",
+                                         ListParameters.Request(depth=0))
+                        wanted[node] = sorted(res.result.names)
+                    except core.LiveError as exc:
+                        errors.append(str(exc))
+            out = []
+            for node, params in wanted.items():
+                try:
+                    vals = self._get(node, params)
+                except core.LiveError as exc:
+                    errors.append(str(exc))
+                    continue
+                for p, (t, v) in zip(params, vals):
+                    if t == core.NOT_SET and names:
+                        errors.append(f"unknown parameter {core.join_name(node, p)}")
+                    out.append(_fg_parameter(core.join_name(node, p), t, v))
+        return out, errors
+
+    def set(self, params):
+        """Set the app's parameters on their nodes; returns the values they hold afterwards
+        and the errors (refusals with the node's reason, unknown names, wrong types)."""
+        errors = []
+        by_node: dict[str, list] = {}
+        for p in params:
+            try:
+                node, name = core.split_name(p.name)
+            except core.LiveError as exc:
+                errors.append(str(exc))
+                continue
+            by_node.setdefault(node, []).append((name, p.get_value()))
+        out = []
+        with self.lock:
+            for node, items in by_node.items():
+                names = [n for n, _ in items]
+                try:
+                    types = [t for t, _ in self._get(node, names)]
+                except core.LiveError as exc:
+                    errors.append(str(exc))
+                    continue
+                send = []
+                for (name, value), t in zip(items, types):
+                    full = core.join_name(node, name)
+                    try:
+                        pv = ParameterValue(type=t)
+                        setattr(pv, core.VALUE_FIELD.get(t, "string_value"),
+                                core.to_ros(full, value, t))
+                        send.append(RosParameter(name=name, value=pv))
+                    except core.LiveError as exc:
+                        errors.append(str(exc))
+                if send:
+                    try:
+                        res = self._call(SetParameters, f"{node}/set_parameters",
+                                         SetParameters.Request(parameters=send))
+                        for p, r in zip(send, res.results):
+                            if not r.successful:
+                                errors.append(f"{core.join_name(node, p.name)} refused: "
+                                              f"{r.reason}")
+                    except core.LiveError as exc:
+                        errors.append(str(exc))
+                try:
+                    for name, (t, v) in zip(names, self._get(node, names)):
+                        out.append(_fg_parameter(core.join_name(node, name), t, v))
+                except core.LiveError as exc:
+                    errors.append(str(exc))
+        return out, errors
+
+    def call(self, srv_cls, name, payload: bytes) -> bytes:
+        req = deserialize_message(payload, srv_cls.Request) if payload else srv_cls.Request()
+        with self.lock:
+            res = self._call(srv_cls, name, req)
+        return serialize_message(res)
+
+    def close(self):
+        self.ex.remove_node(self.node)
+        self.node.destroy_node()
+
+
+class _Listener:
+    """The SDK's server listener: parameters to the gateway, the rest ignored."""
+
+    def __init__(self, bridge):
+        self.bridge = bridge
+
+    def on_subscribe(self, client, channel):
+        self.bridge.poke()
+
+    def on_unsubscribe(self, client, channel):
+        self.bridge.poke()
+
+    def on_client_advertise(self, client, channel):
+        return None
+
+    def on_client_unadvertise(self, client, client_channel_id):
+        return None
+
+    def on_message_data(self, client, client_channel_id, data):
+        return None
+
+    def on_get_parameters(self, client, param_names, request_id=None):
+        try:
+            out, errors = self.bridge.gateway.get(param_names)
+        except core.LiveError as exc:
+            out, errors = [], [str(exc)]
+        self.bridge.report(errors)
+        return out
+
+    def on_set_parameters(self, client, parameters, request_id=None):
+        out, errors = self.bridge.gateway.set(parameters)
+        self.bridge.report(errors)
+        return out
+
+    def on_parameters_subscribe(self, param_names):
+        with self.bridge.lock:
+            self.bridge.param_subs.update(param_names)
+
+    def on_parameters_unsubscribe(self, param_names):
+        with self.bridge.lock:
+            self.bridge.param_subs.difference_update(param_names)
+
+    def on_connection_graph_subscribe(self):
+        return None
+
+    def on_connection_graph_unsubscribe(self):
+        return None
+
+
+class LiveBridge(Node):
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, ns: str = "/csad",
+                 discovery_period_s: float = 0.5, scene_period_s: float = 0.1, **kwargs):
+        super().__init__("live", **kwargs)
+        self.ns = ns.rstrip("/")
+        self.lock = threading.Lock()
+        self.counts = {"messages": 0, "errors": 0, "channels": 0, "unservable": 0}
+        self.errors: list[str] = []
+        self.param_subs: set[str] = set()
+        self.channels = {}          # topic -> (foxglove Channel, ChannelSpec)
+        self.subs = {}              # topic -> ROS subscription
+        self.unservable = {}        # topic -> reason
+        self.fg_services = {}          # name -> type
+        self.clock_ns = None
+        self._poke = True
+        self.latest = {}            # scene input key -> raw message
+        self.scene_topics = {f"{self.ns}/{v}": k for k, v in core.SCENE_INPUTS.items()}
+        self.trail = core.Trail()
+        self.outline = core.outline_body(SHIP_L, SHIP_B)
+        self.gateway = Gateway([self.get_fully_qualified_name()])
+        self.ctx = foxglove.Context()
+        self.server = foxglove.start_server(
+            name="csad-dp", host=host, port=port, context=self.ctx,
+            capabilities=[Capability.Time, Capability.Parameters, Capability.Services],
+            server_listener=_Listener(self), supported_encodings=[core.ENCODING])
+        self.scene = SceneUpdateChannel(core.SCENE_TOPIC, context=self.ctx)
+        from nav_msgs.msg import Odometry
+        from trajectory_msgs.msg import MultiDOFJointTrajectory
+        self._scene_types = {"estimate": Odometry, "target": MultiDOFJointTrajectory,
+                             "reference": MultiDOFJointTrajectory}
+        self.create_subscription(message_class("rcl_interfaces/msg/ParameterEvent"),
+                                 "/parameter_events", self._on_parameter_event, 100)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._discover()
+        self.create_timer(discovery_period_s, self._discover, clock=steady)
+        self.create_timer(0.05, self._reconcile, clock=steady)
+        self.create_timer(scene_period_s, self._publish_scene, clock=steady)
+
+    # ---------------------------------------------------------------- graph -> channels
+    @property
+    def port(self) -> int:
+        return self.server.port
+
+    def poke(self):
+        self._poke = True
+
+    def report(self, errors):
+        """Bad input from the app: counted, logged in one line, shown in the app."""
+        for e in errors:
+            self.counts["errors"] += 1
+            self.errors.append(e)
+            self.get_logger().warning(e)
+            self.server.publish_status(e, StatusLevel.Error)
+
+    def _discover(self):
+        seen = set()
+        for topic, types in self.get_topic_names_and_types():
+            seen.add(topic)
+            if topic in self.channels or topic in self.unservable:
+                continue
+            try:
+                spec = core.channel_spec(topic, types[0])
+                cls = message_class(types[0])
+            except Exception as exc:  # noqa: BLE001 - a type without a definition, reported
+                self.unservable[topic] = str(exc)
+                self.counts["unservable"] += 1
+                self.get_logger().warning(f"cannot serve {topic} ({types[0]}): {exc}")
+                continue
+            ch = foxglove.Channel(topic, message_encoding=spec.encoding, context=self.ctx,
+                                  schema=Schema(name=spec.type_name,
+                                                encoding=spec.schema_encoding,
+                                                data=spec.schema.encode()))
+            self.channels[topic] = (ch, spec, cls)
+            self.counts["channels"] += 1
+        for topic in [t for t in self.channels if t not in seen]:
+            self._unsubscribe(topic)
+            self.channels.pop(topic)[0].close()
+        self._discover_services()
+
+    def _discover_services(self):
+        found = {name: types[0] for name, types in self.get_service_names_and_types()
+                 if types and types[0] in core.SERVICE_TYPES}
+        gone = [n for n in self.fg_services if n not in found]
+        if gone:
+            self.server.remove_services(gone)
+            for n in gone:
+                self.fg_services.pop(n)
+        new = []
+        for name, type_name in found.items():
+            if name in self.fg_services:
+                continue
+            req, res = core.service_definition(type_name)
+            srv_cls = message_class(type_name)
+            schema = ServiceSchema(
+                name=type_name,
+                request=MessageSchema(encoding=core.ENCODING, schema=Schema(
+                    name=type_name + "_Request", encoding=core.SCHEMA_ENCODING,
+                    data=req.encode())),
+                response=MessageSchema(encoding=core.ENCODING, schema=Schema(
+                    name=type_name + "_Response", encoding=core.SCHEMA_ENCODING,
+                    data=res.encode())))
+            new.append(Service(name, schema=schema, handler=self._service_handler(
+                srv_cls, name)))
+            self.fg_services[name] = type_name
+        if new:
+            self.server.add_services(new)
+
+    def _service_handler(self, srv_cls, name):
+        def handle(request):
+            try:
+                return self.gateway.call(srv_cls, name, request.payload)
+            except core.LiveError as exc:
+                self.report([str(exc)])
+                raise
+        return handle
+
+    def _wanted(self):
+        want = {"/clock"} if "/clock" in self.channels else set()
+        for topic, (ch, _spec, _cls) in self.channels.items():
+            if ch.has_sinks():
+                want.add(topic)
+        if self.scene.has_sinks():
+            want.update(t for t in self.scene_topics if t in self.channels)
+        return want
+
+    def _reconcile(self):
+        want = self._wanted()
+        for topic in want - set(self.subs):
+            _ch, spec, cls = self.channels[topic]
+            infos = self.get_publishers_info_by_topic(topic)
+            latched = core.is_latched(
+                "transient_local" if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                else "volatile" for i in infos)
+            self.subs[topic] = self.create_subscription(
+                cls, topic, lambda data, t=topic: self._on_msg(t, data),
+                LATCHED_READER if latched else BEST_EFFORT, raw=True)
+        for topic in set(self.subs) - want:
+            self._unsubscribe(topic)
+
+    def _unsubscribe(self, topic):
+        sub = self.subs.pop(topic, None)
+        if sub is not None:
+            self.destroy_subscription(sub)
+        if topic in self.scene_topics:
+            self.latest.pop(self.scene_topics[topic], None)
+
+    def _now_ns(self):
+        return self.clock_ns if self.clock_ns is not None else time.time_ns()
+
+    def _on_msg(self, topic, data: bytes):
+        if topic == "/clock":
+            try:
+                self.clock_ns = core.clock_ns(data)
+                self.server.broadcast_time(self.clock_ns)
+            except ValueError:
+                pass
+        key = self.scene_topics.get(topic)
+        if key is not None:
+            self.latest[key] = data
+        entry = self.channels.get(topic)
+        if entry is not None:
+            entry[0].log(data, log_time=self._now_ns())
+            self.counts["messages"] += 1
+
+    # ---------------------------------------------------------------- parameters
+    def _on_parameter_event(self, event):
+        with self.lock:
+            subs = set(self.param_subs)
+        if not subs:
+            return
+        out = []
+        for p in list(event.new_parameters) + list(event.changed_parameters):
+            name = core.join_name(event.node, p.name)
+            if name in subs:
+                t, v = _ros_fields(p.value)
+                out.append(_fg_parameter(name, t, v))
+        if out:
+            self.server.publish_parameter_values(out)
+
+    # ---------------------------------------------------------------- the scene
+    def _pose_of(self, key):
+        data = self.latest.get(key)
+        if data is None:
+            return None
+        msg = deserialize_message(data, self._scene_types[key])
+        if key == "estimate":
+            p, q = msg.pose.pose.position, msg.pose.pose.orientation
+            return p.x, p.y, core.yaw_of(q.x, q.y, q.z, q.w)
+        if not msg.points or not msg.points[0].transforms:
+            return None
+        tr = msg.points[0].transforms[0]
+        q = tr.rotation
+        return tr.translation.x, tr.translation.y, core.yaw_of(q.x, q.y, q.z, q.w)
+
+    def _publish_scene(self):
+        if not self.scene.has_sinks():
+            return
+        vessel = self._pose_of("estimate")
+        if vessel is not None:
+            self.trail.add(vessel[0], vessel[1])
+        self.scene.log(core.scene_update(self._now_ns(), "map_ned", vessel=vessel,
+                                         path=self.trail.points,
+                                         target=self._pose_of("target"),
+                                         reference=self._pose_of("reference"),
+                                         outline=self.outline),
+                       log_time=self._now_ns())
+
+    def close(self):
+        self.server.stop()
+        self.gateway.close()
+
+
+def address_line(host: str, port: int, url: str | None) -> str:
+    where = url or "Open connection > Foxglove WebSocket"
+    return f"live: ws://{host}:{port} (open in Foxglove: {where}; layout {LAYOUT})"
+
+
+def main(argv=None):
+    argv = sys.argv if argv is None else argv
+    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
+    user = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    ap = argparse.ArgumentParser(prog="live", description="Serve the ROS graph to the "
+                                 "Foxglove app (WebSocket, foxglove-sdk).")
+    ap.add_argument("--host", default="127.0.0.1",
+                    help="address to bind (default 127.0.0.1; another one exposes the graph)")
+    ap.add_argument("--port", type=int, default=8765, help="port (0: any free port)")
+    ap.add_argument("--ns", default="/csad", help="the graph's namespace (for the scene)")
+    args = ap.parse_args(user)
+    if args.host not in LOCAL_HOSTS:
+        print(f"live: warning: --host {args.host} exposes the whole ROS graph (every topic, "
+              "parameter changes, guidance start/stop) to anyone who can reach this address",
+              file=sys.stderr)
+    rclpy.init(args=[argv[0]] + ros_args)
+    stop = {"flag": False}
+
+    def on_signal(signum, _frame):
+        stop["flag"] = True
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    node = None
+    ex = None
+    code = 0
+    try:
+        node = LiveBridge(host=args.host, port=args.port, ns=args.ns)
+        print(address_line(args.host, node.port, node.server.app_url()), flush=True)
+        ex = make_executor()
+        ex.add_node(node)
+        while not stop["flag"] and rclpy.ok():
+            ex.spin_once(timeout_sec=0.05)
+    except Exception as exc:  # noqa: BLE001 - a bridge that cannot start says why
+        print(f"[live] fatal: {exc}", file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            if ex is not None:
+                ex.remove_node(node)
+            node.close()
+            node.destroy_node()
+            print(f"[live] stopped: {node.counts['messages']} messages served, "
+                  f"{node.counts['errors']} errors", file=sys.stderr)
+        if rclpy.ok():
+            rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,270 @@
+"""The pure part of the Foxglove bridge (``csad_metrics.live``), no rclpy: the channel table
+(topic and type -> a ``cdr`` channel with its ``ros2msg`` schema), parameter names and values
+between the Foxglove parameter panel and ROS parameters, and decoding of the few messages the
+bridge reads itself (``/clock`` for the Time capability, the poses it draws in its scene).
+
+Parameter names in the app are ``<node>.<parameter>``: the node's fully qualified name, a dot,
+then the ROS parameter name (which may hold dots itself), e.g. ``/csad/controller.law`` or
+``/csad/controller.mrs.sat_m``.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+from csad_common import msgdefs
+
+#: Message encoding and schema encoding of every graph channel (as rosbag2 writes them).
+ENCODING = "cdr"
+SCHEMA_ENCODING = "ros2msg"
+#: Service types the bridge offers to the app (guidance's ~/start, ~/stop, ~/reset).
+SERVICE_TYPES = ("std_srvs/srv/Trigger",)
+#: Channels the bridge makes itself (not ROS topics, so not in a bag): the ship's outline, its
+#: path, the target and the governed reference as a foxglove.SceneUpdate.
+SCENE_TOPIC = "/csad/live/scene"
+BRIDGE_TOPICS = (SCENE_TOPIC,)
+#: ROS topics the scene is drawn from (relative to the graph's namespace).
+SCENE_INPUTS = {"estimate": "state/estimate", "target": "guidance/target",
+                "reference": "guidance/reference"}
+
+# rcl_interfaces/msg/ParameterType (held equal to the message's constants by a test)
+NOT_SET, BOOL, INTEGER, DOUBLE, STRING, BYTE_ARRAY, BOOL_ARRAY, INTEGER_ARRAY, \
+    DOUBLE_ARRAY, STRING_ARRAY = range(10)
+#: ParameterValue field per type
+VALUE_FIELD = {BOOL: "bool_value", INTEGER: "integer_value", DOUBLE: "double_value",
+               STRING: "string_value", BYTE_ARRAY: "byte_array_value",
+               BOOL_ARRAY: "bool_array_value", INTEGER_ARRAY: "integer_array_value",
+               DOUBLE_ARRAY: "double_array_value", STRING_ARRAY: "string_array_value"}
+TYPE_WORDS = {BOOL: "a bool", INTEGER: "an integer", DOUBLE: "a number", STRING: "a string",
+              BYTE_ARRAY: "bytes", BOOL_ARRAY: "a list of bools",
+              INTEGER_ARRAY: "a list of integers", DOUBLE_ARRAY: "a list of numbers",
+              STRING_ARRAY: "a list of strings"}
+
+
+class LiveError(ValueError):
+    """Bad input from the app (an unknown name, a value of the wrong type): one line."""
+
+
+# ------------------------------------------------------------------------- channels
+@dataclass(frozen=True)
+class ChannelSpec:
+    topic: str
+    type_name: str
+    schema: str
+    encoding: str = ENCODING
+    schema_encoding: str = SCHEMA_ENCODING
+
+
+def channel_spec(topic: str, type_name: str) -> ChannelSpec:
+    """The channel of a graph topic: raw CDR with the recorder's ros2msg definition."""
+    return ChannelSpec(topic, type_name, msgdefs.definition(type_name))
+
+
+def is_latched(durabilities) -> bool:
+    """A topic is latched when any publisher offers transient-local durability."""
+    return any(d == "transient_local" for d in durabilities)
+
+
+# ------------------------------------------------------------------------- services
+def service_definition(type_name: str) -> tuple[str, str]:
+    """(request, response) ros2msg text of a service type, from its .srv file."""
+    pkg, kind, name = type_name.split("/")
+    if kind != "srv":
+        raise LiveError(f"not a service type: '{type_name}' (expected pkg/srv/Type)")
+    from ament_index_python.packages import get_package_share_directory
+    path = Path(get_package_share_directory(pkg)) / "srv" / f"{name}.srv"
+    text = path.read_text()
+    lines = text.splitlines()
+    if "---" not in [ln.strip() for ln in lines]:
+        raise LiveError(f"{path}: no '---' between request and response")
+    cut = [ln.strip() for ln in lines].index("---")
+    return ("\n".join(lines[:cut]).strip() + "\n", "\n".join(lines[cut + 1:]).strip() + "\n")
+
+
+# ------------------------------------------------------------------------- parameters
+def split_name(name: str) -> tuple[str, str]:
+    """``/csad/controller.mrs.sat_m`` -> (``/csad/controller``, ``mrs.sat_m``)."""
+    if not isinstance(name, str) or not name.startswith("/"):
+        raise LiveError(f"bad parameter name {name!r}: expected /<node>.<parameter>, "
+                        "e.g. /csad/controller.law")
+    slash = name.rfind("/")
+    dot = name.find(".", slash)
+    if dot < 0 or dot == len(name) - 1 or dot == slash + 1:
+        raise LiveError(f"bad parameter name {name!r}: expected /<node>.<parameter>, "
+                        "e.g. /csad/controller.law")
+    return name[:dot], name[dot + 1:]
+
+
+def join_name(node: str, param: str) -> str:
+    return f"{node}.{param}"
+
+
+def from_ros(type_code: int, value):
+    """A ROS parameter value (its type and the value of its field) as a plain Python value
+    (None when not set); arrays become lists, byte arrays bytes."""
+    if type_code == NOT_SET:
+        return None
+    if type_code not in VALUE_FIELD:
+        raise LiveError(f"unknown ROS parameter type {type_code}")
+    if type_code == BYTE_ARRAY:
+        return bytes(b if isinstance(b, int) else ord(b) for b in value)
+    if type_code in (BOOL_ARRAY, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY):
+        conv = {BOOL_ARRAY: bool, INTEGER_ARRAY: int, DOUBLE_ARRAY: float,
+                STRING_ARRAY: str}[type_code]
+        return [conv(v) for v in value]
+    return {BOOL: bool, INTEGER: int, DOUBLE: float, STRING: str}[type_code](value)
+
+
+def _number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def to_ros(name: str, value, type_code: int):
+    """The app's value for a parameter of ROS type ``type_code`` -> the value of the
+    ParameterValue field; a value of another type is refused (LiveError) instead of being
+    sent. Integers are taken for numbers, whole numbers for integers."""
+    want = TYPE_WORDS.get(type_code)
+    if type_code == NOT_SET or want is None:
+        raise LiveError(f"unknown parameter {name}")
+
+    def bad():
+        return LiveError(f"{name}: expected {want}, got {value!r}")
+    if type_code == BOOL:
+        if not isinstance(value, bool):
+            raise bad()
+        return value
+    if type_code == INTEGER:
+        if _number(value) and float(value).is_integer():
+            return int(value)
+        raise bad()
+    if type_code == DOUBLE:
+        if _number(value):
+            return float(value)
+        raise bad()
+    if type_code == STRING:
+        if not isinstance(value, str):
+            raise bad()
+        return value
+    if type_code == BYTE_ARRAY:
+        if isinstance(value, (bytes, bytearray)):
+            return [bytes([b]) for b in value]
+        raise bad()
+    if not isinstance(value, (list, tuple)):
+        raise bad()
+    if type_code == BOOL_ARRAY and all(isinstance(v, bool) for v in value):
+        return list(value)
+    if type_code == INTEGER_ARRAY and all(_number(v) and float(v).is_integer() for v in value):
+        return [int(v) for v in value]
+    if type_code == DOUBLE_ARRAY and all(_number(v) for v in value):
+        return [float(v) for v in value]
+    if type_code == STRING_ARRAY and all(isinstance(v, str) for v in value):
+        return list(value)
+    raise bad()
+
+
+def group_by_node(names) -> dict[str, list[str]]:
+    """{node: [parameter, ...]} in the order given; bad names raise LiveError."""
+    out: dict[str, list[str]] = {}
+    for n in names:
+        node, param = split_name(n)
+        out.setdefault(node, []).append(param)
+    return out
+
+
+# ------------------------------------------------------------------------- messages
+def _cdr_end(data: bytes) -> str:
+    if len(data) < 4:
+        raise ValueError("CDR message too short")
+    return "<" if data[1] == 1 else ">"
+
+
+def clock_ns(data: bytes) -> int:
+    """The time of a serialized rosgraph_msgs/Clock (builtin_interfaces/Time), in ns."""
+    end = _cdr_end(data)
+    if len(data) < 12:
+        raise ValueError("CDR Clock too short")
+    sec, nsec = struct.unpack_from(end + "iI", data, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
+    """Heading of a quaternion (rotation about z), in rad."""
+    return math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
+
+
+class Trail:
+    """The path drawn behind the vessel: a point each time it moved ``step_m`` from the last,
+    at most ``max_points`` (the oldest are dropped)."""
+
+    def __init__(self, step_m: float = 0.02, max_points: int = 20000):
+        self.step_m, self.max_points = step_m, max_points
+        self.points: list[tuple[float, float]] = []
+
+    def add(self, x: float, y: float) -> bool:
+        if self.points:
+            px, py = self.points[-1]
+            if math.hypot(x - px, y - py) < self.step_m:
+                return False
+        self.points.append((x, y))
+        if len(self.points) > self.max_points:
+            del self.points[: len(self.points) - self.max_points]
+        return True
+
+    def clear(self):
+        self.points.clear()
+
+
+def outline_body(length_m: float, beam_m: float) -> list[tuple[float, float]]:
+    """The ship's outline in the body frame (x forward, y starboard), closed, bow pointed (the
+    outline of the path figure, csad_metrics.plot)."""
+    L, B = length_m, beam_m
+    return [(0.5 * L, 0.0), (0.3 * L, 0.5 * B), (-0.5 * L, 0.5 * B), (-0.5 * L, -0.5 * B),
+            (0.3 * L, -0.5 * B), (0.5 * L, 0.0)]
+
+
+# ------------------------------------------------------------------------- the scene
+SHIP_COLOR = (0.1, 0.45, 0.9, 1.0)
+PATH_COLOR = (0.1, 0.45, 0.9, 0.6)
+TARGET_COLOR = (0.1, 0.75, 0.2, 1.0)
+REFERENCE_COLOR = (0.95, 0.55, 0.1, 1.0)
+
+
+def scene_update(stamp_ns: int, frame_id: str, vessel=None, path=(), target=None,
+                 reference=None, outline=()):
+    """A foxglove.SceneUpdate: the ship's outline at ``vessel`` (x, y, psi), its path
+    (a list of (x, y)), the outline at the target and at the governed reference, all in
+    ``frame_id`` (map_ned). Entities without a pose are deleted."""
+    from foxglove.messages import (Color, LinePrimitive, Point3, Pose, Quaternion,
+                                   SceneEntity, SceneEntityDeletion, SceneUpdate, Timestamp,
+                                   Vector3)
+    ts = Timestamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+
+    def color(c):
+        return Color(r=c[0], g=c[1], b=c[2], a=c[3])
+
+    def pose(x=0.0, y=0.0, psi=0.0):
+        return Pose(position=Vector3(x=x, y=y, z=0.0),
+                    orientation=Quaternion(x=0.0, y=0.0, z=math.sin(0.5 * psi),
+                                           w=math.cos(0.5 * psi)))
+
+    def hull(eid, p, c, thickness):
+        # the outline's points are in the body frame; the primitive's pose is the vessel's
+        line = LinePrimitive(pose=pose(*p), thickness=thickness, scale_invariant=True,
+                             points=[Point3(x=a, y=b, z=0.0) for a, b in outline],
+                             color=color(c))
+        return SceneEntity(timestamp=ts, frame_id=frame_id, id=eid, lines=[line])
+    entities, deletions = [], []
+    for eid, p, c, th in (("ship", vessel, SHIP_COLOR, 3.0), ("target", target, TARGET_COLOR, 2.0),
+                          ("reference", reference, REFERENCE_COLOR, 2.0)):
+        if p is None:
+            deletions.append(SceneEntityDeletion(timestamp=ts, id=eid))
+        else:
+            entities.append(hull(eid, p, c, th))
+    if len(path) >= 2:
+        entities.append(SceneEntity(timestamp=ts, frame_id=frame_id, id="path", lines=[
+            LinePrimitive(pose=pose(), thickness=1.5, scale_invariant=True,
+                          points=[Point3(x=a, y=b, z=0.0) for a, b in path],
+                          color=color(PATH_COLOR))]))
+    return SceneUpdate(deletions=deletions, entities=entities)
