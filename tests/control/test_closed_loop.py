@@ -50,7 +50,7 @@ def test_v0_v1_v2_decreases_with_the_command_governor():
         cg = ctl.cg
         eta_i = cg.eta_i
         z0 = np.array(eta_i) - np.array(target)
-        d_i = ctl._cg_rate
+        d_i = ctl.cg.deta_i
         _, _, _, q, _dq = (None, None, None) + cg.rates(eta, (0, 0, 0), (target, (0, 0, 0),
                                                                         (0, 0, 0)))[2:]
         z1, alpha, _, _ = kinematics(eta, nu, eta_i, d_i, (0, 0, 0), cfg.nominal,
@@ -201,3 +201,29 @@ def test_safe_stop_ramps_the_force_to_zero_at_the_rate_limit():
         assert np.all(step <= np.array(cfg.mrs.sat_r) * 0.01 + 1e-12)
         prev = np.array(out.tau_applied)
     assert np.allclose(prev, 0.0)
+
+
+def test_governor_rate_state_is_cleared_on_reset():
+    """Issue 12.5: after the governor is switched off and on again, its reference starts at the
+    ship's pose; the old code moved eta_i by dt times the rate of the old run first."""
+    from csad_control.core import Controller, Target
+    cfg_cg = config(law="npnv", handling="cg")
+    ctl = Controller(cfg_cg, MODEL)
+    far = Target((10.0, -5.0, 1.0))
+    zero = (0.0, 0.0, 0.0)
+    for k in range(500):
+        ctl.step(k * 0.01, zero, zero, far)
+    assert max(abs(x) for x in ctl.cg.deta_i) > 1e-3          # the governor was moving
+    ctl.reconfigure(config(law="npnv", handling="none"), zero, zero)
+    for k in range(500, 510):
+        ctl.step(k * 0.01, zero, zero, far)
+    eta = (1.0, 2.0, 0.3)
+    ctl.reconfigure(cfg_cg, eta, zero)
+    out = ctl.step(5.10, eta, zero, far)
+    assert out.reference == pytest.approx(eta, abs=1e-12)
+    # and after a full reset
+    for k in range(511, 600):
+        ctl.step(k * 0.01, zero, zero, far)
+    ctl.reset(eta, zero)
+    out = ctl.step(6.5, eta, zero, far)
+    assert out.reference == pytest.approx(eta, abs=1e-12)

@@ -107,7 +107,8 @@ class CommandGovernor:
         self.started = False
 
     def reset(self, eta_ned):
-        """Start the governed reference at the ship's pose (a bumpless start)."""
+        """Start the governed reference at the ship's pose (a bumpless start); the rate state
+        ``deta_i`` (with which the next tick integrates) is cleared."""
         self.eta_i = tuple(float(x) for x in eta_ned)
         self.deta_i = (0.0, 0.0, 0.0)
         self.started = True

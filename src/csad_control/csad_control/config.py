@@ -92,7 +92,16 @@ class MRSConfig:
 
 @dataclass(frozen=True)
 class CGConfig:
-    """Command governor, eqs. (2.26)-(2.33) in the reading of ERRATA."""
+    """Command governor, eqs. (2.26)-(2.33) in the reading of ERRATA.
+
+    Table 4.6 prints K_a twice (issue 12.5). We read its first row, [0.01, 0.01, 0.05], as K_a
+    and the second, [0.05, 0.05, 0.01], as K_b. Evidence: the first row's symbol is set bold
+    (\boldsymbol{K}_a) like K_a in eq. (2.26), the second plain like K_b there, so the second
+    is most likely K_b mistyped; and the duration: the thesis says the governor lengthens the
+    run by about 200 s, and this reading lengthens it less than the swapped one (twin, lab2
+    L1-CG, seed 1: 652 s against 835 s, NP-NV 303 s). Neither reading reproduces the thesis'
+    IAE 23 / IAEW 64 (against eta_i: 18.1 / 394 here, 26.8 / 318 swapped).
+    """
 
     K_a: tuple = param((0.01, 0.01, 0.05), "K_a diagonal (1/s), Table 4.6 first row; at most 10",
                        lo=0.0, hi=10.0)

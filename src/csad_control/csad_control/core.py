@@ -70,7 +70,6 @@ class Controller:
         self.limiter = StepLimiter()
         self.switches = 0
         self.resets = 0
-        self._cg_rate = ZERO
         self._safe = False
         self.over_limit_ticks = 0                 # applied force above actuator_limit (total)
         self._window = [0, 0, [0.0, 0.0, 0.0]]    # ticks, ticks over, peak |tau| since taken
@@ -126,10 +125,10 @@ class Controller:
             self.mrs = MagnitudeRateSaturation(new.mrs, new.control_period_s)
             self.mrs.reset(self.tau_applied, self.tau_c)
         if new.cg != old.cg:
-            eta_i = self.cg.eta_i
+            eta_i, deta_i = self.cg.eta_i, self.cg.deta_i
             started = self.cg.started
             self.cg = CommandGovernor(new.cg)
-            self.cg.eta_i, self.cg.started = eta_i, started
+            self.cg.eta_i, self.cg.deta_i, self.cg.started = eta_i, deta_i, started
 
     def _start_law(self, eta_ned, nu_body, law_changed, old):
         cfg = self.config
@@ -200,10 +199,11 @@ class Controller:
         # -- reference: target, or the governed reference
         if cfg.uses_cg:
             if dt > 0.0:
-                self.cg.step(dt, self._cg_rate)
+                # the rate of the last tick, held by the governor (zero after its reset)
+                self.cg.step(dt, self.cg.deta_i)
             deta = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
             d_i, dd_i, q, dq = self.cg.rates(eta, deta, (target.eta, target.deta, target.ddeta))
-            self._cg_rate = d_i
+            self.cg.deta_i = d_i
             ref, dref, ddref = self.cg.eta_i, d_i, dd_i
         else:
             ref, dref, ddref, q, dq = target.eta, target.deta, target.ddeta, ZERO, ZERO
