@@ -23,7 +23,9 @@ setup(
             "metrics=csad_metrics.node:main",
             "evaluate=csad_metrics.evaluate:main",
             "record=csad_metrics.record:main",
-            "plot=csad_metrics.plot:main"
+            "plot=csad_metrics.plot:main",
+            "reindex=csad_metrics.reindex:main",
+            "live=csad_metrics.live:main"
         ],
     },
 )
