@@ -143,3 +143,33 @@ def test_mrs_tau_c_rate_held_is_one_clipped_spike_spread_a_ramp():
     assert out_h[-1] == pytest.approx(0.5, abs=1e-5)
     # spread: 10 N/s over the period, a ramp that reaches the new value at its end
     assert np.allclose(out_s, [0.1 * (k + 1) for k in range(10)], atol=1e-5)
+
+
+def test_low_pass_of_the_l1_lp_variant():
+    """Issue 12.6: first-order low-pass, exact for a held input: after one time constant a step
+    has risen to 1 - 1/e; at 100 Hz cut-off and a 100 Hz tick, 99.8 % in one tick."""
+    lp = laws.LowPass(1.0)
+    lp.reset((0.0, 0.0, 0.0))
+    tc = 1.0 / (2 * math.pi)
+    for _ in range(100):
+        y = lp.step(tc / 100, (1.0, -2.0, 0.5))
+    assert np.allclose(y, np.array([1.0, -2.0, 0.5]) * (1 - math.exp(-1.0)), rtol=1e-12)
+    lp = laws.LowPass(100.0)
+    lp.reset((0.0, 0.0, 0.0))
+    assert lp.step(0.01, (1.0, 1.0, 1.0))[0] == pytest.approx(1 - math.exp(-2 * math.pi))
+
+
+def test_l1_lp_filters_the_applied_force():
+    """With lp_cutoff_hz the applied force lags the law's output; without, it equals it."""
+    from csad_control.core import Controller, Target
+    from csad_model.config import build
+    from csad_control.config import ControlConfig
+    tgt = Target((1.0, 0.5, 0.2))
+    outs = {}
+    for fc in (0.0, 1.0):
+        ctl = Controller(build(ControlConfig, {"law": "l1", "handling": "none",
+                                               "l1.lp_cutoff_hz": fc}), MODEL)
+        outs[fc] = [ctl.step(k * 0.01, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), tgt) for k in range(30)]
+    assert all(o.tau_applied == o.tau_desired for o in outs[0.0])
+    lagged = outs[1.0][5]
+    assert 0.0 < lagged.tau_applied[0] < lagged.tau_desired[0]

@@ -43,6 +43,9 @@ class L1Gains:
                            lo=0.0, hi=1e5)
     w_max: tuple = param((10.0, 10.0, 5.0), "bound of |w^| per DOF, NED (N, N, N m); at most "
                          "100 (30 times the CSAD's largest thrust)", lo=0.0, hi=100.0)
+    lp_cutoff_hz: float = param(0.0, "the 'L1 LP' variant (Section 4.2.1, Figure 4.7): cut-off "
+                                "of a first-order low-pass filter on the control input at the "
+                                "tick (Hz; the thesis used 100); 0: no filter", lo=0.0, hi=1e4)
 
 
 @dataclass(frozen=True)

@@ -19,7 +19,7 @@ from csad_model import ssa
 
 from .actuators import CommandGovernor, MagnitudeRateSaturation, StepLimiter
 from .config import HANDLINGS, LAWS, ControlConfig
-from .laws import IIAdaptation, L1Adaptation, kinematics, nominal_tau
+from .laws import IIAdaptation, L1Adaptation, LowPass, kinematics, nominal_tau
 
 ZERO = (0.0, 0.0, 0.0)
 
@@ -79,6 +79,7 @@ class Controller:
         self.ii = IIAdaptation(self.model, cfg.ii)
         self.mrs = MagnitudeRateSaturation(cfg.mrs, cfg.control_period_s)
         self.cg = CommandGovernor(cfg.cg)
+        self.lp = LowPass(cfg.l1.lp_cutoff_hz)
 
     # ------------------------------------------------------------------ configuration
     def reconfigure(self, config: ControlConfig, eta_ned=None, nu_body=None):
@@ -112,6 +113,8 @@ class Controller:
 
     def _build_parts_keep(self, old, new):
         """Rebuild parts whose gains changed, keeping states where it makes sense."""
+        if new.l1.lp_cutoff_hz != old.l1.lp_cutoff_hz:
+            self.lp = LowPass(new.l1.lp_cutoff_hz)
         if new.l1 != old.l1 or new.vessel != old.vessel:
             st = (self.l1.eta_hat, self.l1.nu_hat, self.l1.w_hat)
             self.l1 = L1Adaptation(self.model, new.l1)
@@ -183,6 +186,7 @@ class Controller:
             self.l1.reset(eta, nu, (0.0, 0.0, 0.0))
             self.cg.reset(eta)
             self.mrs.reset(self.tau_applied, None)
+            self.lp.reset()
             self.t_law = None
             self._safe = False
             if not cfg.uses_mrs:
@@ -232,11 +236,20 @@ class Controller:
                 self.t_law = t_s
             info["z1"] = z1
 
+        # -- the L1 LP variant: the control input low-pass filtered at the tick
+        tau_in = self.tau_c
+        if cfg.law == "l1" and cfg.l1.lp_cutoff_hz > 0.0:
+            if self.lp.y is None:
+                self.lp.reset(applied_before)     # bumpless: from the force being applied
+            tau_in = self.lp.step(dt, self.tau_c)
+        else:
+            self.lp.reset()
+
         # -- actuator handling
         if cfg.uses_mrs:
-            applied = self.mrs.step(dt, self.tau_c) if dt > 0.0 else self.mrs.output
+            applied = self.mrs.step(dt, tau_in) if dt > 0.0 else self.mrs.output
         else:
-            applied = self.tau_c
+            applied = tau_in
         applied = self.limiter.apply(applied_before, applied)
         self.tau_applied = applied
         self._check_demand(applied)

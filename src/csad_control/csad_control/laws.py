@@ -166,6 +166,32 @@ class L1Adaptation:
                 + 0.5 * sum(a * a for a in et) + 0.5 * sum(nt[i] * mn[i] for i in range(3)))
 
 
+class LowPass:
+    """First-order low-pass y' = 2 pi f_c (u - y) on a 3-vector, discretised exactly for an
+    input held over the step: y += (1 - exp(-2 pi f_c h)) (u - y). The "L1 LP" variant of
+    Section 4.2.1 (Figure 4.7): the control input filtered with f_c = 100 Hz. At the 100 Hz
+    tick that passes 99.8 % of a change in one tick, which is why the thesis saw no reduction
+    of the noise in the control signal (Figure 4.9)."""
+
+    __slots__ = ("w", "y")
+
+    def __init__(self, cutoff_hz: float):
+        self.w = 2.0 * math.pi * cutoff_hz
+        self.y = None
+
+    def reset(self, y=None):
+        self.y = None if y is None else tuple(float(x) for x in y)
+
+    def step(self, dt_s, u):
+        if self.y is None or dt_s <= 0.0:
+            self.y = tuple(u) if self.y is None else self.y
+            return self.y
+        a = 1.0 - math.exp(-self.w * dt_s)
+        y = self.y
+        self.y = (y[0] + a * (u[0] - y[0]), y[1] + a * (u[1] - y[1]), y[2] + a * (u[2] - y[2]))
+        return self.y
+
+
 # --------------------------------------------------------------------------- I&I
 #: Names of the I&I parameters phi, eq. (2.72) in the ERRATA reading.
 PHI_NAMES = ("Y_rv", "Y_r", "Y_vr", "Y_rr", "N_rv", "N_r", "N_vr", "N_rr", "w_x", "w_y", "w_n")
