@@ -42,7 +42,7 @@ def _ros_value(spec, value):
     if spec.kind == "floats":
         return [float(x) for x in value]
     if spec.kind == "float":
-        return float(value)
+        return value if isinstance(value, str) else float(value)    # a named choice: 'auto'
     return value
 
 

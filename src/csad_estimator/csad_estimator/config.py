@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from csad_model.config import param
+from csad_model.config import ConfigError, param
 
 KINDS = ("thesis", "observer", "plain")
 
@@ -17,15 +17,35 @@ class EstimatorConfig:
     vessel: str = param("lab2", "vessel model of the observer")
     rate_hz: float = param(100.0, "rate of the measurement stream (Hz); h = 1 / rate",
                            lo=1.0, hi=2000.0)
-    capture_rate_hz: float = param(20.0, "capture rate of the mocap behind the stream (Hz): "
-                                   "20 (thesis), about 50 (2017 logs)", lo=0.1, hi=2000.0)
+    capture_rate_hz: float = param("auto", "capture rate of the mocap behind the stream (Hz), or "
+                                   "auto (the default): learned from the stream (the lengths of "
+                                   "the runs of identical samples); 20 in the thesis' lab 1, "
+                                   "about 50 in the 2017 logs. A number is used from the first "
+                                   "sample and checked against the stream",
+                                   lo=0.1, hi=2000.0, choices=("auto",))
+    capture_rate_lock: bool = param(False, "use the configured capture_rate_hz even when the "
+                                    "stream disagrees (the disagreement is still reported)")
+    capture_rate_margin: float = param(0.2, "a configured capture rate that differs from the "
+                                       "learned one by more than this fraction is reported "
+                                       "(WARN) and, unless locked, replaced by the learned one",
+                                       lo=0.0, lo_open=True, hi=10.0)
+    learning_capture_rate_hz: float = param(20.0, "while the rate is still being learned, the "
+                                            "freeze test assumes this (slow, so conservative) "
+                                            "capture rate: a slow hold is not taken for a "
+                                            "freeze", lo=0.1, hi=2000.0)
     freeze_threshold: int = param(0, "identical samples in a row that mean frozen; 0 = from the "
                                   "rates: samples per capture + 2 (7 at 20 Hz as in the thesis)",
                                   lo=0, hi=10000)
     identical_tol: float = param(1e-8, "two samples are identical below this in every DOF",
                                  lo=0.0, hi=1e-3)
-    a: float = param(0.3, "position smoothing a of eq. (4.4)", lo=0.0, lo_open=True, hi=1.0)
-    b: float = param(0.05, "derivative smoothing b of eq. (4.6)", lo=0.0, lo_open=True, hi=1.0)
+    bandwidth_rad_s: tuple = param((8.0, 4.0, 8.0), "thesis filter: bandwidth omega of the "
+                                   "per-capture tracking filter per DOF, surge/x, sway/y, yaw "
+                                   "(both poles at -omega; rad/s): the velocity noise grows as "
+                                   "omega^1.5, the response to a change of acceleration takes "
+                                   "about 1.5 / omega s; y is the noisiest axis of the 2017 logs",
+                                   lo=0.05, hi=100.0)
+    a: float = param(0.3, "plain filter: position smoothing a of eq. (4.4) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
+    b: float = param(0.05, "plain filter: derivative smoothing b of eq. (4.6) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
     accel_limit: tuple = param((0.0011, 0.000454, 0.00071), "largest velocity change per "
                                "100 Hz sample, surge, sway, yaw (Table 4.3; scaled by dt)",
                                lo=0.0, lo_open=True)
@@ -60,9 +80,40 @@ class EstimatorConfig:
     obs_bias_gain: tuple = param((0.5, 0.5, 0.2), "disturbance (bias) gain per DOF (N/m per s)",
                                  lo=0.0)
 
-    def freeze_run(self) -> int:
-        """Identical samples in a row that mean frozen."""
+    # plausibility of the input (industrial DP: a position reference outside the basin is wrong)
+    max_position_m: float = param(100.0, "a position with |x| or |y| above this is not in the "
+                                  "basin (the MC lab's is 40 m x 6.45 m): refused (m)",
+                                  lo=1.0, hi=1e6)
+    max_tilt_rad: float = param(math.radians(20.0), "a pose quaternion tilted (roll/pitch) "
+                                "more than this is not a ship on the water: refused (rad)",
+                                lo=0.0, lo_open=True, hi=math.pi)
+    quaternion_norm_range: tuple = param((0.5, 2.0), "a pose quaternion with its norm in this "
+                                         "range is normalised (and counted when off by more "
+                                         "than 1e-3); outside it (a zero quaternion) refused",
+                                         lo=0.0, lo_open=True, hi=1e6)
+    max_force: tuple = param((50.0, 50.0, 50.0), "the observer takes an applied force beyond "
+                             "this (N, N, N m) as clamped to it (and counts it): a wrong "
+                             "force must not drive the estimate off", lo=0.0, lo_open=True,
+                             hi=1e6)
+
+    @property
+    def capture_auto(self) -> bool:
+        return self.capture_rate_hz == "auto"
+
+    def freeze_run(self, capture_rate_hz: float | None = None) -> int:
+        """Identical samples in a row that mean frozen, at ``capture_rate_hz`` (default: the
+        configured rate, or the conservative learning rate when it is auto)."""
         if self.freeze_threshold:
             return self.freeze_threshold
-        per_capture = max(1, int(round(self.rate_hz / self.capture_rate_hz)))
+        if capture_rate_hz is None:
+            capture_rate_hz = (self.learning_capture_rate_hz if self.capture_auto
+                               else self.capture_rate_hz)
+        # a learned rate a little below a whole number of samples (49.5 Hz) is that number
+        per_capture = max(1, math.ceil(self.rate_hz / capture_rate_hz - 0.25))
         return per_capture + 2
+
+    def validate(self):
+        lo, hi = self.quaternion_norm_range
+        if not lo <= 1.0 <= hi:
+            raise ConfigError(f"quaternion_norm_range {list(self.quaternion_norm_range)} must "
+                              "contain 1")

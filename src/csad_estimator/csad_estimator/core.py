@@ -15,8 +15,15 @@ counted: the freeze test (identical samples in a row, threshold from the capture
 jump/prediction test, the variance test; silence (no message) and dead reckoning with a stated
 limit, after which the estimate is reported lost.
 
-Call ``step(t_s, eta_ned)`` for every message and ``tick(t_s)`` from a watchdog when no message
-came; both return an :class:`Estimate`.
+The capture rate behind the stream is learned from it (:mod:`.capture`) unless configured; the
+freeze threshold and the derivative filter follow the rate in use. Until it is known the
+estimate's mode is ``learning`` and the freeze test assumes a slow (conservative) rate.
+
+Call ``step(t_s, eta_ned)`` (or ``step_pose`` with a quaternion) for every message and
+``tick(t_s)`` from a watchdog when no message came; both return an :class:`Estimate`. A sample
+is refused (counted, with the reason) when it is non-finite, outside the basin, an impossible
+quaternion, stamped at or before the last one, or a single-capture jump; a refused sample never
+changes the state (the heading unwrapping included).
 """
 from __future__ import annotations
 
@@ -25,17 +32,30 @@ from dataclasses import dataclass, field
 
 import csad_model
 from csad_model import ssa
+from csad_model.frames import quat_to_yaw
 
+from .capture import CaptureRateLearner
 from .config import EstimatorConfig
 
-NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT = (
-    "normal", "frozen", "dead_reckoning", "recovering", "lost", "init")
-MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT)
+NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING = (
+    "normal", "frozen", "dead_reckoning", "recovering", "lost", "init", "learning")
+MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING)
+#: A velocity beyond this (m/s, m/s, rad/s) is not the model ship's: the state is reset.
+MAX_SPEED = (5.0, 5.0, 5.0)
 
 
 def _clamp(x: float, lim: float) -> float:
     """x limited to [-lim, lim] (NaN stays NaN)."""
     return -lim if x < -lim else (lim if x > lim else x)
+
+
+def _plausible(eta, nu, max_position_m) -> bool:
+    """Finite, in the basin (with a margin of 10 %) and slower than MAX_SPEED."""
+    if not math.isfinite(eta[0] + eta[1] + eta[2] + nu[0] + nu[1] + nu[2]):
+        return False
+    lim = 1.1 * max_position_m
+    return (abs(eta[0]) <= lim and abs(eta[1]) <= lim and abs(nu[0]) <= MAX_SPEED[0]
+            and abs(nu[1]) <= MAX_SPEED[1] and abs(nu[2]) <= MAX_SPEED[2])
 
 
 @dataclass(slots=True)
@@ -61,6 +81,12 @@ class Estimate:
 class Counters:
     samples: int = 0
     refused_nonfinite: int = 0
+    refused_implausible: int = 0
+    refused_quaternion: int = 0
+    quaternion_normalised: int = 0
+    refused_force: int = 0
+    force_clamped: int = 0
+    state_resets: int = 0
     refused_old_stamp: int = 0
     refused_duplicate_stamp: int = 0
     freezes: int = 0
@@ -83,9 +109,40 @@ class PoseEstimator:
     def __init__(self, config: EstimatorConfig, model=None):
         self.config = config
         self.model = model
-        self.freeze_run = config.freeze_run()
         self.counters = Counters()
+        self.learner = CaptureRateLearner(config.rate_hz)
+        self.capture_configured = None if config.capture_auto else float(config.capture_rate_hz)
+        self.rate_warning = ""
+        self._apply_rate()
         self.reset()
+
+    # ---------------------------------------------------------------- the capture rate
+    def _apply_rate(self):
+        """The capture rate in use: the configured one unless the stream disagrees by more
+        than capture_rate_margin (and it is not locked), else the learned one (None while
+        learning); the freeze threshold follows it."""
+        cfg, learned, conf = self.config, self.learner.rate_hz, self.capture_configured
+        self.rate_warning = ""
+        use = learned
+        if conf is not None:
+            use = conf
+            if learned is not None:
+                fs = cfg.rate_hz      # every sample new: the capture is at fs or faster
+                a, b = min(conf, fs), min(learned, fs)
+                if abs(a - b) > cfg.capture_rate_margin * a:
+                    used = "configured" if cfg.capture_rate_lock else "learned"
+                    self.rate_warning = (
+                        f"configured capture rate {conf:g} Hz disagrees with the stream's "
+                        f"{learned:.1f} Hz; the {used} one is used")
+                    if not cfg.capture_rate_lock:
+                        use = learned
+        self.capture_hz = use
+        self.freeze_run = cfg.freeze_run(use)
+
+    @property
+    def learning(self) -> bool:
+        """The capture rate is not known yet (auto, too few holds seen)."""
+        return self.capture_hz is None
 
     # ---------------------------------------------------------------- state handling
     def reset(self):
@@ -96,7 +153,8 @@ class PoseEstimator:
         self.last_sample: tuple | None = None
         self.run = 0                              # identical samples in a row
         self._snapshot = None
-        self.psi_unwrapped = 0.0
+        self.psi_unwrapped = 0.0                  # unwrapped heading of the last accepted
+        self._psi_ref = 0.0                       # ... and the same heading as it came in
         self.last_distinct: tuple | None = None   # unwrapped
         self.t_distinct: float | None = None
         self.jump_run = 0
@@ -107,11 +165,46 @@ class PoseEstimator:
         self.tau_body = (0.0, 0.0, 0.0)
         self._nu_out = None
         self._t_out = None
+        self.learner.restart()
         self._init_state()
 
     def set_applied_force(self, tau_body):
-        """The force the thrusters apply now (used by the model-based observer)."""
-        self.tau_body = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
+        """The force the thrusters apply now (used by the model-based observer): non-finite is
+        refused, beyond ``max_force`` clamped (both counted)."""
+        t = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
+        if not math.isfinite(t[0] + t[1] + t[2]):
+            self.counters.refused_force += 1
+            return
+        lim = self.config.max_force
+        c = tuple(_clamp(t[i], lim[i]) for i in range(3))
+        if c != t:
+            self.counters.force_clamped += 1
+        self.tau_body = c
+
+    def step_pose(self, t_s: float, x: float, y: float, qx: float, qy: float, qz: float,
+                  qw: float) -> Estimate:
+        """One pose message with its orientation quaternion: a quaternion with a norm outside
+        ``quaternion_norm_range`` (a zero one) or tilted beyond ``max_tilt_rad`` is refused; one
+        merely off unit norm is normalised (counted). Then :meth:`step`."""
+        c, cfg = self.counters, self.config
+        if not all(math.isfinite(v) for v in (t_s, x, y, qx, qy, qz, qw)):
+            c.refused_nonfinite += 1
+            return self._refused(t_s, "non-finite")
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        lo, hi = cfg.quaternion_norm_range
+        if not lo <= n <= hi:
+            c.refused_quaternion += 1
+            return self._refused(t_s, f"quaternion norm {n:.3g} outside [{lo:g}, {hi:g}]")
+        if abs(n - 1.0) > 1e-6:
+            if abs(n - 1.0) > 1e-3:
+                c.quaternion_normalised += 1
+            qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
+        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
+        if tilt > cfg.max_tilt_rad:
+            c.refused_quaternion += 1
+            return self._refused(t_s, f"quaternion tilted {math.degrees(tilt):.1f} deg "
+                                 f"(limit {math.degrees(cfg.max_tilt_rad):.1f})")
+        return self.step(t_s, (x, y, quat_to_yaw(qx, qy, qz, qw)))
 
     # subclasses: _init_state, _start(eta_u), _update(dt, eta_u), _predict(dt), _reinit(),
     #             _get_state(), _set_state(s), eta_hat_u (unwrapped), nu_hat
@@ -124,6 +217,10 @@ class PoseEstimator:
         if not math.isfinite(eta_ned[0] + eta_ned[1] + eta_ned[2] + t_s):
             c.refused_nonfinite += 1
             return self._refused(t_s, "non-finite")
+        lim = cfg.max_position_m
+        if not (abs(eta_ned[0]) <= lim and abs(eta_ned[1]) <= lim):
+            c.refused_implausible += 1
+            return self._refused(t_s, f"position outside the basin (|x|, |y| > {lim:g} m)")
         if self.t_last is not None:
             if t_s == self.t_last:
                 c.refused_duplicate_stamp += 1
@@ -132,10 +229,17 @@ class PoseEstimator:
                 c.refused_old_stamp += 1
                 return self._refused(t_s, "stamp older than the last accepted")
         c.samples += 1
+        ls, tol = self.last_sample, cfg.identical_tol
+        identical = ls is not None and (
+            abs(eta_ned[0] - ls[0]) <= tol and abs(eta_ned[1] - ls[1]) <= tol
+            and abs(eta_ned[2] - ls[2]) <= tol)
+        if self.learner.observe(t_s, not identical):
+            self._apply_rate()
+        # the raw last sample: repeats of any value (a refused jump's too) are repeats
+        self.last_sample = eta_ned
         if self.mode == INIT or self.t_state is None:
             self.t_last = self.t_state = t_s
-            self.psi_unwrapped = eta_ned[2]
-            self.last_sample = eta_ned
+            self._accept_heading(eta_ned[2], eta_ned[2])
             self.last_distinct = eta_ned
             self.t_distinct = t_s
             self._start(eta_ned)
@@ -144,15 +248,9 @@ class PoseEstimator:
         dt = t_s - self.t_state
         gap = t_s - self.t_last
         self.t_last = t_s
-        # heading unwrapping
-        psi_u = self.psi_unwrapped + ssa(eta_ned[2] - self.last_sample[2])
+        # heading unwrapping against the last accepted sample (a refused one changes nothing)
+        psi_u = self.psi_unwrapped + ssa(eta_ned[2] - self._psi_ref)
         sample_u = (eta_ned[0], eta_ned[1], psi_u)
-        ls, tol = self.last_sample, cfg.identical_tol
-        identical = (abs(eta_ned[0] - ls[0]) <= tol and abs(eta_ned[1] - ls[1]) <= tol
-                     and abs(eta_ned[2] - ls[2]) <= tol)
-        prev_sample = self.last_sample
-        self.last_sample = eta_ned
-        self.psi_unwrapped = psi_u
         was_silent = gap > cfg.silence_s or self.mode in (DEAD_RECKONING, LOST) and not identical
 
         if cfg.kind != "plain" and identical:
@@ -170,7 +268,7 @@ class PoseEstimator:
             if self.mode in (FROZEN, LOST):
                 self._dead_reckon_to(t_s)
                 return self._estimate(t_s)
-            # a repeat inside a normal hold: a measurement as the thesis filter sees it
+            # a repeat inside a normal hold carries no new information: predict
             self._measure(dt, sample_u, t_s, new_capture=False)
             return self._estimate(t_s)
 
@@ -187,6 +285,7 @@ class PoseEstimator:
             self.recover_left = cfg.recovery_samples
             self.dr_since = None
             self.jump_run = 0
+            self._accept_heading(eta_ned[2], psi_u)
             self._set_distinct(sample_u, t_s)
             return self._estimate(t_s)
 
@@ -194,8 +293,8 @@ class PoseEstimator:
             refused = self._jump_test(sample_u, t_s)
             if refused:
                 self._dead_reckon_to(t_s, count=False)
-                self.last_sample = prev_sample if self.jump_run == 1 else self.last_sample
                 return self._estimate(t_s, accepted=False, reason="jump")
+        self._accept_heading(eta_ned[2], psi_u)
         self._measure(dt, sample_u, t_s, new_capture=True)
         self._set_distinct(sample_u, t_s)
         if self.mode == RECOVERING:
@@ -206,6 +305,9 @@ class PoseEstimator:
             if self.recover_left <= 0 and caught_up:
                 self.mode = NORMAL
         return self._estimate(t_s)
+
+    def _accept_heading(self, psi_in, psi_u):
+        self._psi_ref, self.psi_unwrapped = psi_in, psi_u
 
     def tick(self, t_s: float) -> Estimate | None:
         """Watchdog: no message came. Dead-reckons when silent; None when not silent yet."""
@@ -241,9 +343,10 @@ class PoseEstimator:
         pp = ld[2] + dt * r
         ix, iy, ip = sample_u[0] - px, sample_u[1] - py, sample_u[2] - pp
         d2 = ix * ix + iy * iy
-        # variance test on the innovation
+        # variance test on the innovation, clipped at the jump threshold: an outlier (a jump
+        # of metres) must not widen the threshold so that the next outliers pass
         n = cfg.variance_window
-        self.var_ema += (d2 - self.var_ema) / n
+        self.var_ema += (min(d2, cfg.jump_m * cfg.jump_m) - self.var_ema) / n
         failed = math.sqrt(self.var_ema) > cfg.variance_limit_m
         if failed and not self.var_failed:
             c.variance_failures += 1
@@ -314,14 +417,31 @@ class PoseEstimator:
             x = abs(nu[2] - o[2]) * k
             if x > m[2]:
                 m[2] = x
+        if not _plausible(e, nu, self.config.max_position_m):
+            # never publish a non-finite or impossible state: start again from the next sample
+            self.counters.state_resets += 1
+            self.reset()
+            return Estimate(t_s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), INIT, False,
+                            "state not plausible: estimator reset")
         if self._t_out is None or t_s >= self._t_out:
             self._nu_out, self._t_out = nu, t_s
-        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, self.mode, accepted, reason, dr)
+        mode = self.mode
+        if self.capture_hz is None and mode in (NORMAL, RECOVERING):
+            mode = LEARNING
+        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, mode, accepted, reason, dr)
 
     def diagnostics(self) -> dict:
         d = self.counters.as_dict()
-        d.update(mode=self.mode, kind=self.config.kind, freeze_threshold=self.freeze_run,
-                 variance_test_failed=self.var_failed)
+        lr = self.learner
+        mode = LEARNING if self.learning and self.mode in (NORMAL, RECOVERING) else self.mode
+        d.update(mode=mode, kind=self.config.kind, freeze_threshold=self.freeze_run,
+                 variance_test_failed=self.var_failed,
+                 capture_rate_hz=self.capture_hz if self.capture_hz is not None else "learning",
+                 capture_rate_learned_hz=lr.rate_hz if lr.rate_hz is not None else "unknown",
+                 capture_rate_configured_hz=(self.capture_configured
+                                             if self.capture_configured is not None else "auto"),
+                 capture_rate_warning=self.rate_warning, capture_rate_changes=lr.changes,
+                 capture_holds=lr.evidence(whole=False))
         return d
 
 
@@ -333,34 +453,93 @@ class DerivativeFilter(PoseEstimator):
         self.deta_f = (0.0, 0.0, 0.0)     # filtered NED derivative
         self.nu_hat = (0.0, 0.0, 0.0)
         self.eta_hat_u = (0.0, 0.0, 0.0)
+        self._since_capture = 0.0         # time since the last capture the filter used
+        self._gains_h, self._gains = None, None
 
     def _start(self, eta):
         self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
         self.deta_f = self.nu_hat = (0.0, 0.0, 0.0)
+        self._since_capture = 0.0
 
     def _get_state(self):
-        return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u)
+        return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture)
 
     def _set_state(self, s):
-        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = s
+        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture = s
 
     def _update(self, dt, m, new_capture):
+        if self.config.kind == "plain":
+            self._update_per_sample(dt, m)
+            return
+        if not new_capture:
+            # a held repeat: no new information; the pose moves with nu^ until the next capture
+            self._predict(dt)
+            return
+        self._update_per_capture(self._since_capture + dt, m)
+        self._since_capture = 0.0
+
+    def _update_per_capture(self, h, m):
+        """The derivative filter, once per capture, h (s) after the previous one.
+
+        The thesis' (4.4)-(4.7) smooth the pose and differentiate it at every 100 Hz sample,
+        held repeats included: their bandwidth in time depends on the capture rate (a hold of 5
+        samples at 20 Hz is differentiated as a step), and the velocity lags by the time
+        constants of the two smoothings (about 0.2 s). Here the same two states, the filtered
+        pose eta_f and its NED derivative d(eta_f), form a critically damped tracking filter
+        (alpha-beta) updated with each new capture only:
+
+            predicted:  eta_f- = eta_f + h d(eta_f)
+            innovation: y~ = y - eta_f-            (heading unwrapped)
+            eta_f = eta_f- + alpha y~,   d(eta_f) = d(eta_f) + (beta / h) y~
+
+        with both poles at exp(-omega h): alpha = 1 - p^2, beta = (1 - p)^2, p = exp(-omega h),
+        omega = ``bandwidth_rad_s`` (per DOF of eta_f: x, y, psi). The poles are fixed in continuous time, so the filter is
+        the same at any capture rate; it follows a constant acceleration without a velocity lag.
+        nu^ = R(psi_f)^T d(eta_f) (4.7), limited by Table 4.3 per 100 Hz sample (h rate_hz of
+        them per capture); the published velocity is slewed at the per-sample limit in between
+        (``_estimate``)."""
+        cfg = self.config
+        if h <= 0.0:
+            return
+        n = h * cfg.rate_hz
+        if h != self._gains_h:
+            self._gains_h = h
+            gains = []
+            for w in cfg.bandwidth_rad_s:
+                pole = math.exp(-w * h)
+                gains.append((1.0 - pole * pole, (1.0 - pole) * (1.0 - pole) / h))
+            self._gains = gains
+        (a0, k0), (a1, k1), (a2, k2) = self._gains
+        f0, f1, f2 = self.eta_f
+        g0, g1, g2 = self.deta_f
+        p = (f0 + h * g0, f1 + h * g1, f2 + h * g2)
+        e = [m[0] - p[0], m[1] - p[1], m[2] - p[2]]
+        if self.mode == RECOVERING:
+            # absorb the dead-reckoning error gradually: the correction beyond the predicted
+            # motion is limited to recovery_rate * h per capture
+            lim = cfg.recovery_rate
+            for i, al in enumerate((a0, a1, a2)):
+                e_max = lim[i] * h / al
+                e[i] = min(max(e[i], -e_max), e_max)
+        ef = (p[0] + a0 * e[0], p[1] + a1 * e[1], p[2] + a2 * e[2])
+        d = (g0 + k0 * e[0], g1 + k1 * e[1], g2 + k2 * e[2])
+        psi = ef[2]
+        c, s = math.cos(psi), math.sin(psi)
+        nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                   # (4.7)
+        l0, l1, l2 = cfg.accel_limit
+        n0, n1, n2 = self.nu_hat
+        nu = (n0 + _clamp(nu[0] - n0, l0 * n), n1 + _clamp(nu[1] - n1, l1 * n),
+              n2 + _clamp(nu[2] - n2, l2 * n))
+        d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
+        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
+
+    def _update_per_sample(self, dt, m):
+        """The lab's plain filter: (4.4)-(4.7) at every sample, repeats included, no limits."""
         cfg = self.config
         a, b = cfg.a, cfg.b
         a1 = 1.0 - a
         f0, f1, f2 = self.eta_f
         ef = (a * m[0] + a1 * f0, a * m[1] + a1 * f1, a * m[2] + a1 * f2)          # (4.4)
-        if self.mode == RECOVERING and dt > 0.0:
-            # absorb the dead-reckoning error gradually: the correction beyond the predicted
-            # motion R(psi) nu dt is limited to recovery_rate * dt per sample
-            p = self.eta_f[2]
-            c0, s0 = math.cos(p), math.sin(p)
-            u, v, r = self.nu_hat
-            pred = (self.eta_f[0] + dt * (c0 * u - s0 * v), self.eta_f[1] + dt * (s0 * u + c0 * v),
-                    self.eta_f[2] + dt * r)
-            lim = cfg.recovery_rate
-            ef = tuple(pred[i] + min(max(ef[i] - pred[i], -lim[i] * dt), lim[i] * dt)
-                       for i in range(3))
         if dt <= 0.0:
             self.eta_f = ef
             self.eta_hat_u = ef
@@ -373,14 +552,6 @@ class DerivativeFilter(PoseEstimator):
         psi = ef[2]
         c, s = math.cos(psi), math.sin(psi)
         nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                       # (4.7)
-        if cfg.kind != "plain":
-            scale = dt * 100.0
-            l0, l1, l2 = cfg.accel_limit
-            n0, n1, n2 = self.nu_hat
-            l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
-            nu = (n0 + _clamp(nu[0] - n0, l0), n1 + _clamp(nu[1] - n1, l1),
-                  n2 + _clamp(nu[2] - n2, l2))
-            d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
         self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
 
     def _predict(self, dt):
@@ -389,6 +560,7 @@ class DerivativeFilter(PoseEstimator):
         u, v, r = self.nu_hat
         c, s = math.cos(p), math.sin(p)
         self.eta_hat_u = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), p + dt * r)
+        self._since_capture += dt
 
     def _reinit(self):
         """(4.10)-(4.11): eta_f(n-1) = eta^(n-1), d(eta_f)(n-1) = R(psi^) nu^(n-1)."""
@@ -397,6 +569,7 @@ class DerivativeFilter(PoseEstimator):
         u, v, r = self.nu_hat
         self.eta_f = self.eta_hat_u
         self.deta_f = (c * u - s * v, s * u + c * v, r)
+        self._since_capture = 0.0
 
 
 class ModelObserver(PoseEstimator):

@@ -123,6 +123,12 @@ def check_value(spec: FieldSpec, value, prefix: str = ""):
         _check_number(name, value, spec)
         return int(value)
     if spec.kind == "float":
+        if spec.choices is not None and isinstance(value, str):
+            # a number or one of the named choices (e.g. capture_rate_hz: auto)
+            if value not in spec.choices:
+                raise ConfigError(f"{name}: expected a number or one of "
+                                  f"{', '.join(spec.choices)}, got {value!r}")
+            return value
         return _check_number(name, value, spec)
     if spec.kind == "floats":
         if isinstance(value, (int, float)) and not isinstance(value, bool):
