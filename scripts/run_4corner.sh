@@ -11,8 +11,11 @@
 # DDS crosses between them over UDP with subnet discovery.
 # Leaves a run directory (default runs/<date>_<controller>_<handling>) with bag/ (rosbag2, MCAP),
 # summary.json, metrics.csv, logs/ and the plots; prints the metrics table.
+# Exit: 0 done, 1 a node died or no result in time, 2 bad arguments or a busy domain,
+# 3 test incomplete, 4 the bag does not reproduce the live metrics.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+HELP="$ROOT/scripts/run_helpers.py"
 CONTROLLER=l1
 HANDLING=mrs
 PROFILE=lab2
@@ -23,7 +26,12 @@ TIMEOUT=1800
 PLOTS=1
 HOSTS=""
 usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+die() { echo "run_4corner: $*" >&2; exit 2; }
+need_value() { [ "$2" -ge 2 ] || { echo "run_4corner: option $1 needs a value" >&2; usage >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
+  case "$1" in
+    --controller|--handling|--profile|--seed|--out|--timeout|--hosts) need_value "$1" $# ;;
+  esac
   case "$1" in
     --controller) CONTROLLER="$2"; shift 2 ;;
     --handling) HANDLING="$2"; shift 2 ;;
@@ -38,8 +46,11 @@ while [ $# -gt 0 ]; do
     *) echo "run_4corner: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
-case "$CONTROLLER" in npnv|nplv|l1|ii) ;; *) echo "run_4corner: unknown controller '$CONTROLLER'; expected one of npnv, nplv, l1, ii" >&2; exit 2 ;; esac
-case "$HANDLING" in none|mrs|cg|mrs+cg) ;; *) echo "run_4corner: unknown handling '$HANDLING'; expected one of none, mrs, cg, mrs+cg" >&2; exit 2 ;; esac
+case "$CONTROLLER" in npnv|nplv|l1|ii) ;; *) die "unknown controller '$CONTROLLER'; expected one of npnv, nplv, l1, ii" ;; esac
+case "$HANDLING" in none|mrs|cg|mrs+cg) ;; *) die "unknown handling '$HANDLING'; expected one of none, mrs, cg, mrs+cg" ;; esac
+[[ "$TIMEOUT" =~ ^[0-9]+$ ]] && [ "$TIMEOUT" -gt 0 ] \
+  || die "--timeout '$TIMEOUT': expected a positive whole number of seconds"
+[ -z "$SEED" ] || [[ "$SEED" =~ ^[0-9]+$ ]] || die "--seed '$SEED': expected a whole number >= 0"
 
 CSAD_SETUP_QUIET=${CSAD_SETUP_QUIET:-1} bash "$ROOT/scripts/setup.sh"
 set +u
@@ -50,27 +61,57 @@ SHORE_PFX=(); VESSEL_PFX=()
 if [ -n "$HOSTS" ]; then
   IFS=, read -r SHORE_NS VESSEL_NS <<< "$HOSTS"
   for ns in "$SHORE_NS" "$VESSEL_NS"; do
-    ip netns list 2>/dev/null | grep -qw "$ns" || { echo "run_4corner: no network namespace '$ns' (scripts/netns.sh up)" >&2; exit 2; }
+    [ -n "$ns" ] && ip netns list 2>/dev/null | grep -qw -- "$ns" || die "no network namespace '$ns' (scripts/netns.sh up)"
   done
   SHORE_PFX=(ip netns exec "$SHORE_NS"); VESSEL_PFX=(ip netns exec "$VESSEL_NS")
   # Between hosts: discovery on the subnet, and UDP only (two namespaces of one machine would
-  # otherwise share memory and the test would not cross the link).
+  # otherwise share memory and the test would not cross the link). The loopback-only transport
+  # profile is not for this mode: the nodes are reachable on the hosts' network (README).
   export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET
   export FASTDDS_BUILTIN_TRANSPORTS=${FASTDDS_BUILTIN_TRANSPORTS:-UDPv4}
+  unset FASTRTPS_DEFAULT_PROFILES_FILE FASTDDS_DEFAULT_PROFILES_FILE
 fi
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 90) + 110 ))}
+if [ "$ROS_AUTOMATIC_DISCOVERY_RANGE" = LOCALHOST ]; then
+  # localhost discovery is not isolation: bind every DDS socket to the loopback interface
+  export FASTRTPS_DEFAULT_PROFILES_FILE="$ROOT/config/fastdds/loopback.xml"
+  export FASTDDS_DEFAULT_PROFILES_FILE="$FASTRTPS_DEFAULT_PROFILES_FILE"
+fi
 
-if [ -f "$PROFILE" ]; then PFILE="$(cd "$(dirname "$PROFILE")" && pwd)/$(basename "$PROFILE")"
-else PFILE="$ROOT/config/profiles/$PROFILE.yaml"; fi
-[ -f "$PFILE" ] || { echo "run_4corner: unknown profile '$PROFILE' (no $PFILE); profiles: $(ls "$ROOT/config/profiles" | sed 's/.yaml//' | tr '\n' ' ')" >&2; exit 2; }
-FEEDBACK=$(python -c "from csad_model.config import ros_parameters as r; print(r('$PFILE','pipeline').get('feedback','estimator'))")
+case "$PROFILE" in
+  */*|*.yaml|*.yml)
+    [ -f "$PROFILE" ] || die "profile file '$PROFILE' does not exist"
+    PFILE="$(cd "$(dirname -- "$PROFILE")" && pwd)/$(basename -- "$PROFILE")" ;;
+  *)
+    PFILE="$ROOT/config/profiles/$PROFILE.yaml"
+    [ -f "$PFILE" ] || die "unknown profile '$PROFILE'; expected one of $(cd "$ROOT/config/profiles" && ls -- *.yaml | sed 's/\.yaml$//' | paste -sd' ' | sed 's/ /, /g') or a .yaml file" ;;
+esac
+FEEDBACK=$(python "$HELP" profile "$PFILE") || exit 2
+
+# A ROS domain of our own, its ports below the ephemeral range, and no other graph on it
+if [ -n "${ROS_DOMAIN_ID:-}" ]; then
+  [[ "$ROS_DOMAIN_ID" =~ ^[0-9]+$ ]] && [ "$ROS_DOMAIN_ID" -le 232 ] || die "ROS_DOMAIN_ID '$ROS_DOMAIN_ID': expected 0..232"
+  DMAX=$(( ( $(cut -f1 /proc/sys/net/ipv4/ip_local_port_range 2>/dev/null || echo 32768) - 7650 ) / 250 ))
+  [ "$ROS_DOMAIN_ID" -le "$DMAX" ] || echo "run_4corner: warning: domain $ROS_DOMAIN_ID uses UDP ports 7400 + 250 x $ROS_DOMAIN_ID and up, in the ephemeral range (domains 0..$DMAX stay below it)" >&2
+  if FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$ROS_DOMAIN_ID"); then :; else
+    die "domain $ROS_DOMAIN_ID (ROS_DOMAIN_ID) is in use by another graph: $FOUND; stop it or choose another domain"
+  fi
+else
+  read -r DLO DHI < <(python "$HELP" domains) || exit 2
+  N=$(( DHI - DLO + 1 )); D=$(( DLO + ($$ % N) )); TRIES=0
+  while ! FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$D" 1.0); do
+    TRIES=$(( TRIES + 1 ))
+    [ "$TRIES" -lt 8 ] || die "no free ROS domain in $DLO..$DHI after $TRIES tries (last: $D: $FOUND); set ROS_DOMAIN_ID"
+    D=$(( DLO + (D - DLO + 1) % N ))
+  done
+  export ROS_DOMAIN_ID=$D
+fi
 
 STAMP=$(date +%Y%m%d_%H%M%S)
 RUN="${OUT:-$ROOT/runs/${STAMP}_${CONTROLLER}_${HANDLING//+/_}}"
-mkdir -p "$RUN/logs"
-RUN="$(cd "$RUN" && pwd)"
-[ -e "$RUN/bag" ] && { echo "run_4corner: $RUN/bag exists; choose another --out" >&2; exit 2; }
+mkdir -p -- "$RUN/logs"
+RUN="$(cd -- "$RUN" && pwd)"
+[ -e "$RUN/bag" ] && die "$RUN/bag exists; choose another --out"
 
 SIM=true; [ "$MODE" = realtime ] && SIM=false
 NS=(-r __ns:=/csad)
@@ -88,7 +129,7 @@ PLANT_EXTRA=(-p "node.mode:=$MODE")
 WAIT_READY=controller,guidance,metrics; [ "$FEEDBACK" = estimator ] && WAIT_READY="estimator,$WAIT_READY"
 PLANT_EXTRA+=(-p "node.wait_ready:=$WAIT_READY")
 
-echo "csad-dp 4-corner: $CONTROLLER with $HANDLING, profile $(basename "$PFILE" .yaml), $MODE, domain $ROS_DOMAIN_ID"
+echo "csad-dp 4-corner: $CONTROLLER with $HANDLING, profile $(basename -- "$PFILE" .yaml), $MODE, domain $ROS_DOMAIN_ID"
 [ -n "$HOSTS" ] && echo "hosts: plant, guidance, metrics, recorder on $SHORE_NS; estimator, controller on $VESSEL_NS"
 echo "run directory: $RUN"
 
@@ -97,7 +138,9 @@ start() {  # name, then the ros2 run arguments
   local name="$1"; shift
   local pfx=("${SHORE_PFX[@]}")
   case "$name" in estimator|controller) pfx=("${VESSEL_PFX[@]}") ;; esac
-  setsid "${pfx[@]}" ros2 run "$@" > "$RUN/logs/$name.log" 2>&1 &
+  # every node ends with this script, even when it is killed (SIGKILL included): the ros2 run
+  # shim and the nodes set PR_SET_PDEATHSIG (CSAD_PARENT_PID: the process they must outlive)
+  CSAD_PARENT_PID=$$ setsid "${pfx[@]}" ros2 run "$@" > "$RUN/logs/$name.log" 2>&1 &
   PIDS[$name]=$!
 }
 stop_all() {
@@ -113,12 +156,15 @@ stop_all() {
     kill -0 "$p" 2>/dev/null && { kill -KILL -- "-$p" 2>/dev/null || true; echo "  $n did not stop in time: killed"; }
   done
   wait 2>/dev/null || true
+  PIDS=()
+  python "$HELP" shm-clean || true
 }
 DIED=""
 on_exit() { stop_all; }
 trap on_exit EXIT
 trap 'echo; echo "interrupted"; exit 130' INT TERM
 
+python "$HELP" shm-clean || true
 start recorder csad_metrics record -o "$RUN/bag" --ros-args "${NS[@]}" -p "use_sim_time:=$SIM"
 start metrics csad_metrics metrics --ros-args "${NS[@]}" "${COMMON[@]}" "${REMAP[@]}" \
   -p "run_dir:=$RUN" -p node.truth:=true -p "node.reference:=$CG"
@@ -146,10 +192,13 @@ while [ ! -f "$RUN/summary.json" ]; do
     echo "run_4corner: no result after $TIMEOUT s; stopping" >&2
     exit 1
   fi
-  line=$( (grep -h -o 'progress: .*\|leg [0-9] of [0-9] at t = [0-9.]* s' "$RUN/logs/plant.log" "$RUN/logs/guidance.log" 2>/dev/null || true) | tail -1)
-  leg=$( (grep -h -o 'leg [0-9] of [0-9]' "$RUN/logs/guidance.log" 2>/dev/null || true) | tail -1)
-  if [ -n "$line" ] && [ "$line" != "$last" ]; then
-    echo "  [$(( $(date +%s) - t0 )) s] ${leg:-leg 1 of 5} | $line"
+  # the leg (guidance) and the simulated time with the real-time factor (the plant)
+  leg=$( (grep -h -o 'leg [0-9]* of [0-9]*' "$RUN/logs/guidance.log" 2>/dev/null || true) | tail -1)
+  sim=$( (grep -h -o 'progress: .*' "$RUN/logs/plant.log" 2>/dev/null || true) | tail -1)
+  sim=${sim#progress: }
+  line="${leg:-leg 1 of 5}${sim:+ | $sim}"
+  if [ -n "$leg$sim" ] && [ "$line" != "$last" ]; then
+    echo "  [$(( $(date +%s) - t0 )) s] $line"
     last="$line"
   fi
   sleep 1
@@ -158,22 +207,15 @@ sleep 0.5
 stop_all
 trap - EXIT
 echo
-python - "$RUN" <<'PY'
-import json, sys
-s = json.load(open(sys.argv[1] + "/summary.json"))
-rows = [("target (estimated pose)", s["metrics"])]
-if "metrics_truth" in s: rows.append(("target (true pose)", s["metrics_truth"]))
-if "metrics_reference" in s: rows.append(("governed reference", s["metrics_reference"]))
-print(f"test {'complete' if s['completed'] else 'INCOMPLETE'} at t = {s['t_end_s']:.2f} s; legs switched at "
-      + ", ".join(f"{t:.1f}" for t in s["leg_switch_s"]) + " s")
-print(f"| error against | IAE | IAEW | IADC | energy (J) |\n|---|---|---|---|---|")
-for name, m in rows:
-    t = m["total"]
-    print(f"| {name} | {t['iae']:.2f} | {t['iaew']:.2f} | {t['iadc']:.2f} | {t['energy']:.3f} |")
-PY
-ros2 run csad_metrics evaluate "$RUN" || echo "run_4corner: the recorded bag does not reproduce the live metrics" >&2
+python "$HELP" summary "$RUN"
+RC=0
+if ! ros2 run csad_metrics evaluate "$RUN"; then
+  echo "run_4corner: the recorded bag does not reproduce the live metrics" >&2
+  RC=4
+fi
 if [ "$PLOTS" = 1 ]; then
   ros2 run csad_metrics plot "$RUN" > /dev/null && echo "plots: $RUN/{path,errors,metrics,inputs}.png"
 fi
 echo "run directory: $RUN"
-python -c "import json,sys; sys.exit(0 if json.load(open('$RUN/summary.json'))['completed'] else 3)"
+[ "$RC" = 0 ] || exit "$RC"
+python "$HELP" completed "$RUN"

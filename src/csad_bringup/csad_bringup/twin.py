@@ -207,6 +207,8 @@ def main(argv=None):
     """``ros2 run csad_bringup twin [--profile P] [--controller L] [--handling H] [--seed N]``"""
     import argparse
     import json
+    import sys
+    from csad_model.config import ConfigError
     ap = argparse.ArgumentParser(prog="twin", description=main.__doc__)
     ap.add_argument("--profile", default="lab2")
     ap.add_argument("--controller", default=None)
@@ -219,8 +221,13 @@ def main(argv=None):
     def prog(t, leg):
         if int(t) % 30 == 0:
             print(f"  t = {t:6.0f} s  leg {leg + 1}", flush=True)
-    r = run(args.profile, law=args.controller, handling=args.handling, seed=args.seed,
-            max_time_s=args.max_time, progress=prog)
+    try:
+        r = run(args.profile, law=args.controller, handling=args.handling, seed=args.seed,
+                max_time_s=args.max_time, progress=prog)
+    except (ConfigError, ControllerError, OSError, ValueError) as exc:
+        # a bad profile, law or value: one line, no traceback
+        print(f"twin: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps({"metrics": r.metrics, "completed": r.completed,
                           "leg_switch_steps": r.leg_switch_steps}, indent=2))
