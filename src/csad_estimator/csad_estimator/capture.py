@@ -96,7 +96,7 @@ class CaptureRateLearner:
         new = self._evaluate()
         if new is None:
             return False
-        if self.rate_hz is None or abs(new - self.rate_hz) > 0.02 * self.rate_hz:
+        if self.rate_hz is None or abs(new - self.rate_hz) > 0.1 * self.rate_hz:
             if self.rate_hz is not None:
                 self.changes += 1
             self.rate_hz = new
@@ -104,26 +104,17 @@ class CaptureRateLearner:
         return False
 
     def _evaluate(self) -> float | None:
-        c = self.counts
-        n_all = len(self.holds)
-        if n_all < self.min_holds:
+        if len(self.holds) < self.min_holds:
             return None
-        # the median hold length, then the mean of the holds near it
-        half, acc, med = n_all / 2.0, 0, 1
-        for k in sorted(c):
-            acc += c[k]
-            if acc >= half:
-                med = k
-                break
-        lo, hi = max(1, math.ceil(med / 2.0)), math.floor(1.5 * med) + 1
-        num = den = 0
-        for k, ck in c.items():
-            if lo <= k <= hi:
-                num += k * ck
-                den += ck
-        if 2 * den < n_all:
+        return rate_of(self.counts, self.fs)
+
+    @property
+    def stream_rate_hz(self) -> float | None:
+        """The rate read off every hold of the stream so far (the replay's summary)."""
+        c = {k: v for k, v in self.all_counts.items() if k <= MAX_HOLD}
+        if sum(c.values()) < self.min_holds:
             return None
-        return self.fs * den / num
+        return rate_of(c, self.fs)
 
     def histogram(self) -> dict[int, int]:
         """Hold lengths (samples) -> how many of the last ``window`` holds had that length."""
@@ -139,3 +130,27 @@ class CaptureRateLearner:
                          for k, v in sorted(counts.items()))
         what = "the whole stream" if whole else f"the last {len(self.holds)} holds"
         return f"hold lengths in samples at {self.fs:g} Hz over {what}: {hist}"
+
+
+def rate_of(counts: dict, fs_hz: float) -> float | None:
+    """The capture rate from a histogram of hold lengths (samples -> count): the mean of the
+    holds between m / 2 and 1.5 m + 1 samples, m the median; None when those are fewer than
+    half of all holds."""
+    n_all = sum(counts.values())
+    if not n_all:
+        return None
+    half, acc, med = n_all / 2.0, 0, 1
+    for k in sorted(counts):
+        acc += counts[k]
+        if acc >= half:
+            med = k
+            break
+    lo, hi = max(1, math.ceil(med / 2.0)), math.floor(1.5 * med) + 1
+    num = den = 0
+    for k, ck in counts.items():
+        if lo <= k <= hi:
+            num += k * ck
+            den += ck
+    if 2 * den < n_all:
+        return None
+    return fs_hz * den / num

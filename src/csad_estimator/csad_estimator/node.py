@@ -9,8 +9,20 @@ growing while dead reckoning, ``LOST_VARIANCE`` (1e4) when lost.
 A watchdog publishes flagged dead-reckoned estimates during silence: always on wall time; on
 simulated time only with ``node.watchdog_in_sim`` (in lockstep a drop-out answers nothing and the
 estimator dead-reckons across the gap when the stream resumes, which keeps runs reproducible).
-Non-finite values, old and duplicate stamps are refused and counted; a stamp more than
+Non-finite values, positions outside the basin, impossible quaternions, old and duplicate stamps
+are refused and counted; a stamp more than ``node.max_future_s`` ahead of the node's clock is
+refused (``csad_common.stamps``, in lockstep the plant's stamp is the clock); a stamp more than
 ``node.clock_jump_s`` older than the last one is a backward clock jump and resets the estimator.
+
+Real-time mode (wall time): ``qualisys/pose`` and ``control/tau`` are subscribed best effort with
+a depth of 10 (``qos.REALTIME_INPUT``), so a driver publishing best effort (the sensor-data
+profile) or reliable connects alike, and a pose older than ``node.max_age_s`` on arrival is
+dropped and counted (a flood or a stalled executor is reported as overload, WARN). In lockstep
+(simulated time) the inputs are reliable and deep: every message counts.
+
+The capture rate is learned from the stream (``capture_rate_hz: auto``): until it is known the
+mode is ``learning`` (WARN); a configured rate that the stream contradicts is reported (WARN,
+both rates).
 """
 from __future__ import annotations
 
@@ -22,10 +34,11 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from csad_common import diagnostics as dg
-from csad_common.msgs import (LOST_VARIANCE, WORLD, finite, odom_msg, pose_to_eta, s_to_stamp,
-                              stamp_to_s, wrench_to_tau)
+from csad_common.msgs import (LOST_VARIANCE, WORLD, odom_msg, s_to_stamp, stamp_to_ns,
+                              wrench_to_tau)
 from csad_common.params import ConfigParameters
-from csad_common.qos import DATA, DIAG
+from csad_common.qos import DATA, DIAG, REALTIME_INPUT
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, OLD, check_stamp, s_to_ns
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
@@ -40,6 +53,11 @@ class EstimatorNodeConfig:
     clock_jump_s: float = param(1.0, "a stamp this much older than the last one is a clock "
                                 "jump backwards: reset (s)", lo=0.0, lo_open=True, hi=1e6)
     diagnostics_period_s: float = param(1.0, "period of /diagnostics (s)", lo=0.01, hi=60.0)
+    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a pose stamped more than this ahead of "
+                                "the node's clock is refused (s)", lo=0.0, hi=60.0)
+    max_age_s: float = param(0.5, "real-time mode: a pose older than this on arrival (on the "
+                             "node's clock) is dropped and counted as overload (s)",
+                             lo=0.001, hi=3600.0)
 
 
 def variances(est):
@@ -56,26 +74,35 @@ class EstimatorNode(Node):
         self.params = ConfigParameters(self, EstimatorConfig, on_change=self._on_change)
         self.node_params = ConfigParameters(self, EstimatorNodeConfig, prefix="node.")
         self.core = make_estimator(self.params.config)
+        self.sim = bool(self.get_parameter("use_sim_time").value)
+        qos_in = DATA if self.sim else REALTIME_INPUT
         self.pub_est = self.create_publisher(Odometry, "state/estimate", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         self.sub_pose = self.create_subscription(PoseStamped, "qualisys/pose", self._on_pose,
-                                                 DATA)
-        self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+                                                 qos_in)
+        self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau,
+                                                qos_in)
         # the observer uses the applied force from the first sample on; the thesis filter not
         self.ready = ReadyAnnouncer(self, [self.sub_pose] + (
             [self.sub_tau] if self.params.config.kind == "observer" else []))
         self.refused_frame = 0
+        self.refused_future = 0
+        self.dropped_old = 0
+        self._dropped_reported = 0
         self.clock_jumps = 0
         self.published = 0
         self.last_t: float | None = None
-        sim = self.get_parameter("use_sim_time").value
+        self._warned_rate = ""
+        sim = self.sim
         period = min(self.params.config.silence_s / 2.0, 0.1)
         self.watchdog = None
         if not sim or self.node_params.config.watchdog_in_sim:
             self.watchdog = self.create_timer(period, self._on_watchdog)
         self.diag_timer = self.create_timer(self.node_params.config.diagnostics_period_s,
                                             self._publish_diagnostics)
-        self.get_logger().info(f"estimator ready: {self.params.config.kind}, freeze after "
+        cfg = self.params.config
+        rate = "learned from the stream" if cfg.capture_auto else f"{cfg.capture_rate_hz:g} Hz"
+        self.get_logger().info(f"estimator ready: {cfg.kind}, capture rate {rate}, freeze after "
                                f"{self.core.freeze_run} identical samples")
 
     def _on_change(self, new, old):
@@ -83,23 +110,36 @@ class EstimatorNode(Node):
         self.core = make_estimator(new)
 
     def _on_tau(self, msg):
-        tau = wrench_to_tau(msg)
-        if finite(tau):
-            self.core.set_applied_force(tau)
+        self.core.set_applied_force(wrench_to_tau(msg))     # refuses non-finite, clamps
 
     def _on_pose(self, msg: PoseStamped):
         if msg.header.frame_id not in (WORLD, ""):
             self.refused_frame += 1
             return
-        t = stamp_to_s(msg.header.stamp)
-        if self.last_t is not None and t < self.last_t - self.node_params.config.clock_jump_s:
+        ns = stamp_to_ns(msg.header.stamp)
+        cfg = self.node_params.config
+        verdict = check_stamp(ns, self.get_clock().now().nanoseconds,
+                              max_future_ns=s_to_ns(cfg.max_future_s),
+                              max_age_ns=None if self.sim else s_to_ns(cfg.max_age_s))
+        if verdict == FUTURE:
+            self.refused_future += 1
+            return
+        if verdict == OLD:
+            self.dropped_old += 1
+            return
+        t = ns * 1e-9
+        if self.last_t is not None and t < self.last_t - cfg.clock_jump_s:
             self.get_logger().warning(f"clock jumped back from {self.last_t:.3f} s to {t:.3f} s: "
                                       "estimator reset")
             self.clock_jumps += 1
             self.core.reset()
             self.core.counters.resets += 1
-        eta = pose_to_eta(msg.pose)
-        est = self.core.step(t, eta)
+        p, o = msg.pose.position, msg.pose.orientation
+        est = self.core.step_pose(t, p.x, p.y, o.x, o.y, o.z, o.w)
+        if self.core.rate_warning != self._warned_rate:
+            self._warned_rate = self.core.rate_warning
+            if self._warned_rate:
+                self.get_logger().warning(self._warned_rate)
         if not (est.accepted or est.reason == "jump"):
             return
         self.last_t = t
@@ -118,15 +158,31 @@ class EstimatorNode(Node):
 
     def _publish_diagnostics(self):
         d = self.core.diagnostics()
-        d.update(refused_frame=self.refused_frame, clock_jumps=self.clock_jumps,
+        d.update(refused_frame=self.refused_frame, refused_future_stamp=self.refused_future,
+                 dropped_old=self.dropped_old, clock_jumps=self.clock_jumps,
                  published=self.published)
         mode = d["mode"]
         level = {"normal": dg.OK, "recovering": dg.OK, "init": dg.STALE, "frozen": dg.WARN,
-                 "dead_reckoning": dg.WARN, "lost": dg.ERROR}.get(mode, dg.WARN)
-        refused = (d["refused_nonfinite"] + d["refused_old_stamp"] + d["refused_duplicate_stamp"]
-                   + self.refused_frame)
+                 "dead_reckoning": dg.WARN, "lost": dg.ERROR, "learning": dg.WARN}.get(
+                     mode, dg.WARN)
+        refused = (d["refused_nonfinite"] + d["refused_implausible"] + d["refused_quaternion"]
+                   + d["refused_old_stamp"] + d["refused_duplicate_stamp"] + self.refused_frame
+                   + self.refused_future)
         msg = f"mode {mode}; {d['freezes']} freezes, {d['jumps_refused']} jumps refused, " \
               f"{refused} samples refused"
+        if mode == "learning":
+            msg += "; learning the capture rate"
+        if d["capture_rate_warning"]:
+            level = max(level, dg.WARN)
+            msg += "; " + d["capture_rate_warning"]
+        new_drops = self.dropped_old - self._dropped_reported
+        self._dropped_reported = self.dropped_old
+        if new_drops:
+            level = max(level, dg.WARN)
+            msg += (f"; overload: {new_drops} poses older than "
+                    f"{self.node_params.config.max_age_s:g} s dropped")
+        if d["state_resets"]:
+            level = max(level, dg.WARN)
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(),
                                        dg.status("csad/estimator", level, msg, d)))
 
