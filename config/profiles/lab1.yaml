@@ -1,9 +1,11 @@
-# Lab session 1 (March 2018): lab-1 model, Table 4.1 gains (L2 = 4.8 pi), the original
-# estimator's setting (20 Hz capture), lab-like faults.
+# Lab session 1 (March 2018): the controller uses the lab-1 model (Table 2.1) it used in that
+# session; the plant, the "real" ship, is the model identified after it (Section 4.3.2: lab2,
+# Appendix A.3 as printed, lab2_asym). Table 4.1 gains (L2 = 4.8 pi), the original estimator's
+# setting (20 Hz capture), lab-like faults.
 /**/plant:
   ros__parameters:
     seed: 1
-    dynamics: {vessel: lab2, delta: 1.0, sigma: 1.0, rho: 1.0, rate_hz: 100.0}
+    dynamics: {vessel: lab2_asym, delta: 1.0, sigma: 1.0, rho: 1.0, rate_hz: 100.0}
     thrusters: {limit: [3.436, 1.979, 1.728], lag_s: 0.1}
     mocap:
       capture_rate_hz: 20.0

@@ -1,12 +1,13 @@
 # Lab session 2 (May 2018): lab-2 model and Table 4.6 gains, estimator in the loop,
 # lab-like Qualisys faults (50 Hz capture, fitted to the 2017 logs with `ros2 run csad_plant
 # calibrate`, which prints the two side by side).
-# The plant is Appendix A.3 (lab2); the controller's model is Table 4.4 (lab2_table44), the
-# model the thesis printed for session 2: a real model mismatch in the cross terms.
+# The plant is Appendix A.3 as printed (lab2_asym: Y_rd != N_vd); the controller's model is
+# Table 4.4 (lab2_table44, symmetrised), the model the thesis printed for session 2: a real
+# model mismatch in the cross terms.
 /**/plant:
   ros__parameters:
     seed: 1
-    dynamics: {vessel: lab2, delta: 1.0, sigma: 1.0, rho: 1.0, rate_hz: 100.0}
+    dynamics: {vessel: lab2_asym, delta: 1.0, sigma: 1.0, rho: 1.0, rate_hz: 100.0}
     thrusters: {limit: [3.436, 1.979, 1.728], lag_s: 0.1, timeout_s: 1.0}
     mocap:
       capture_rate_hz: 50.0

@@ -5,7 +5,8 @@
 /**/plant:
   ros__parameters:
     seed: 1
-    dynamics: {vessel: lab1, delta: 1.5, sigma: 2.0, rho: 0.8, rate_hz: 100.0}
+    # lab1_asym: Table 2.1 as printed (Y_rd != N_vd), as the thesis' simulator ran it
+    dynamics: {vessel: lab1_asym, delta: 1.5, sigma: 2.0, rho: 0.8, rate_hz: 100.0}
     thrusters: {limit: [0.0, 0.0, 0.0], lag_s: 0.0, timeout_s: 1.0}
     mocap:
       capture_rate_hz: 100.0

@@ -160,11 +160,49 @@ def test_missing_coefficient_is_named(tmp_path):
         csad_model.load(path=_write(tmp_path, data))
 
 
-def test_asymmetric_mass_refused_unless_symmetrized(tmp_path):
+def test_asymmetric_mass_refused_for_a_controller_allowed_for_a_plant(tmp_path):
     data = _lab2_data()
     data["symmetrize_added_mass"] = False
-    with pytest.raises(ModelError, match="not symmetric"):
+    with pytest.raises(ModelError, match="not symmetric.*allowed for a plant"):
         csad_model.load(path=_write(tmp_path, data))
+    model = csad_model.load(path=_write(tmp_path, data), plant=True)
+    assert not model.symmetric
+
+
+@pytest.mark.parametrize("name, base", [("lab2_asym", "lab2"), ("lab1_asym", "lab1")])
+def test_as_printed_sets_keep_y_rd_and_n_vd(name, base):
+    """Issue 12.7: A.3 / Table 2.1 exactly as printed, for a plant; the same coefficients as
+    the base set, M[1,2] = m x_g - Y_rd and M[2,1] = m x_g - N_vd."""
+    import pickle
+    from csad_control.config import ControlConfig
+    from csad_control.core import Controller, ControllerError
+    from csad_model.config import build
+    with pytest.raises(ModelError, match="not symmetric"):
+        csad_model.load(name)
+    m = _load_plant(name)
+    b = _load(base)
+    p = m.params
+    for k in csad_model.VesselParams.coefficient_names():
+        assert getattr(p, k) == getattr(b.params, k), k
+    assert m.M[1, 2] == pytest.approx(p.m * p.x_g - p.Y_rd)
+    assert m.M[2, 1] == pytest.approx(p.m * p.x_g - p.N_vd)
+    assert m.M[1, 2] != m.M[2, 1]
+    assert np.linalg.eigvalsh(0.5 * (m.M + m.M.T)).min() > 0.0
+    # M nu_dot = tau - C nu - D nu with the asymmetric M
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        nu, tau = rng.normal(scale=[0.2, 0.05, 0.05]), rng.normal(size=3)
+        lhs = m.M @ m.nu_dot(nu, tau)
+        assert np.allclose(lhs, tau - m.C(nu) @ nu - m.D(nu) @ nu, atol=1e-12)
+    assert not pickle.loads(pickle.dumps(m)).symmetric
+    with pytest.raises(ControllerError, match="refused for a controller"):
+        Controller(build(ControlConfig, {"vessel": base}), m)
+
+
+def _load_plant(name):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        return csad_model.load(name, plant=True)
 
 
 def test_indefinite_mass_refused(tmp_path):

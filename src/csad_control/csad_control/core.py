@@ -60,6 +60,10 @@ class Controller:
     def __init__(self, config: ControlConfig, model=None):
         self.config = config
         self.model = model if model is not None else csad_model.load(config.vessel)
+        if not getattr(self.model, "symmetric", True):
+            raise ControllerError(f"model '{self.model.params.name}' has a non-symmetric M: "
+                                  "allowed for a plant, refused for a controller (the Lyapunov "
+                                  "designs need M = M^T)")
         self.me = self.model.m_entries()
         self._build_parts(config)
         self.t_prev: float | None = None

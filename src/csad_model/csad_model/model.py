@@ -110,8 +110,9 @@ class VesselModel:
     M_inv : ndarray (3, 3)
     """
 
-    def __init__(self, params: VesselParams):
+    def __init__(self, params: VesselParams, *, allow_asymmetric: bool = False):
         self.params = p = params
+        self.allow_asymmetric = bool(allow_asymmetric)
         y_rd, n_vd = p.Y_rd, p.N_vd
         if p.symmetrize_added_mass:
             y_rd = n_vd = 0.5 * (p.Y_rd + p.N_vd)
@@ -122,11 +123,14 @@ class VesselModel:
         m32 = p.m * p.x_g - n_vd
         m33 = p.I_z - p.N_rd
         M = np.array([[m11, 0.0, 0.0], [0.0, m22, m23], [0.0, m32, m33]])
-        if abs(m23 - m32) > 1e-9 * max(1.0, abs(m23)):
+        self.symmetric = abs(m23 - m32) <= 1e-9 * max(1.0, abs(m23))
+        if not self.symmetric and not allow_asymmetric:
             raise ModelError(
                 f"set '{p.name}': M is not symmetric (M[1,2]={m23:.6g}, M[2,1]={m32:.6g}: "
-                f"Y_rd={p.Y_rd} and N_vd={p.N_vd} differ); set symmetrize_added_mass: true "
-                f"to use their mean")
+                f"Y_rd={p.Y_rd} and N_vd={p.N_vd} differ); allowed for a plant "
+                f"(csad_model.load(..., plant=True)), refused for a controller's or observer's "
+                f"model (their Lyapunov designs need M = M^T): set symmetrize_added_mass: true "
+                f"to use the mean")
         eig = np.linalg.eigvalsh(0.5 * (M + M.T))
         if eig.min() <= 0.0:
             raise ModelError(f"set '{p.name}': M is not positive definite "
@@ -289,15 +293,21 @@ class VesselModel:
 
     def __reduce__(self):
         # the hot-path closure does not pickle; rebuild the model from its parameters
-        return (VesselModel, (self.params,))
+        return (_rebuild, (self.params, self.allow_asymmetric))
 
     def __repr__(self) -> str:
         return f"VesselModel('{self.params.name}')"
 
 
-def build(params: VesselParams, *, warn: bool = True) -> VesselModel:
-    """Build and validate a model; warn where damping is not dissipative in the envelope."""
-    model = VesselModel(params)
+def _rebuild(params, allow_asymmetric):
+    return VesselModel(params, allow_asymmetric=allow_asymmetric)
+
+
+def build(params: VesselParams, *, warn: bool = True,
+          allow_asymmetric: bool = False) -> VesselModel:
+    """Build and validate a model; warn where damping is not dissipative in the envelope.
+    ``allow_asymmetric``: accept M != M^T (a plant's model only, issue 12.7)."""
+    model = VesselModel(params, allow_asymmetric=allow_asymmetric)
     if warn:
         bad = model.dissipation_check()
         if bad:

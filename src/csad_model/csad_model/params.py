@@ -80,8 +80,35 @@ def params_from_mapping(data: dict, name: str = "?") -> VesselParams:
                         **values, **flags)
 
 
+def _find(name: str) -> Path:
+    for d in config_dirs():
+        cand = d / f"{name}.yaml"
+        if cand.is_file():
+            return cand
+    raise ModelError(f"unknown parameter set '{name}'; expected one of "
+                     f"{', '.join(available()) or '(none found)'}")
+
+
+def _read(path: Path, depth: int = 0) -> dict:
+    """A set file's mapping; ``base: NAME`` takes every key of set NAME not given here."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise ModelError(f"parameter file {path} does not exist") from None
+    except yaml.YAMLError as exc:
+        raise ModelError(f"parameter file {path} is not valid YAML: {exc}") from None
+    if isinstance(data, dict) and "base" in data:
+        if depth > 4:
+            raise ModelError(f"parameter file {path}: 'base' nested too deeply")
+        base = data.pop("base")
+        if not isinstance(base, str):
+            raise ModelError(f"parameter file {path}: base must be a set name, got {base!r}")
+        data = {**_read(_find(base), depth + 1), **data}
+    return data
+
+
 def load(name: str = "lab2", path: str | os.PathLike | None = None, *, warn: bool = True,
-         **overrides) -> VesselModel:
+         plant: bool = False, **overrides) -> VesselModel:
     """Load a vessel model by set name (``lab2``, ``lab2_table44``, ``lab1``, ``towing``) or file.
 
     Parameters
@@ -92,25 +119,18 @@ def load(name: str = "lab2", path: str | os.PathLike | None = None, *, warn: boo
         A YAML file of coefficients.
     warn : bool
         Warn (``ModelWarning``) when the damping is not dissipative in the operating envelope.
+    plant : bool
+        The model of a plant: a set with ``symmetrize_added_mass: false`` whose M is not
+        symmetric (Appendix A.3 as printed, Y_rd != N_vd) is accepted. A controller's or
+        observer's model (the default) must be symmetric and such a set is refused.
     **overrides : float
         Coefficients replaced after loading, e.g. ``m=131.0, x_g=0.04`` for today's loading.
+
+    A set file may start from another with ``base: NAME`` (e.g. ``lab2_asym``: lab2 with the
+    added mass as printed).
     """
-    if path is None:
-        for d in config_dirs():
-            cand = d / f"{name}.yaml"
-            if cand.is_file():
-                path = cand
-                break
-        else:
-            raise ModelError(f"unknown parameter set '{name}'; expected one of "
-                             f"{', '.join(available()) or '(none found)'}")
-    path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ModelError(f"parameter file {path} does not exist") from None
-    except yaml.YAMLError as exc:
-        raise ModelError(f"parameter file {path} is not valid YAML: {exc}") from None
+    path = _find(name) if path is None else Path(path)
+    data = _read(path)
     params = params_from_mapping(data, name=path.stem)
     if overrides:
         params = params.replace(**{k: float(v) for k, v in overrides.items()})
@@ -119,4 +139,4 @@ def load(name: str = "lab2", path: str | os.PathLike | None = None, *, warn: boo
              "name": params.name, "source": params.source,
              "symmetrize_added_mass": params.symmetrize_added_mass, "munk": params.munk},
             name=params.name)
-    return build(params, warn=warn)
+    return build(params, warn=warn, allow_asymmetric=plant)

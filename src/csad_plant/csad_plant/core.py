@@ -18,9 +18,10 @@ from csad_model import rk4_step, ssa
 from csad_model.frames import ns_to_s
 from csad_model.integrate import METHODS
 
-from .config import PlantConfig
+from .config import FAULT_CODES, PlantConfig
 
-FAULT_CODES = {1: "freeze", 2: "jump", 3: "dropout"}
+#: Faults that change a number of captures (not a stretch of time).
+FRAME_FAULTS = ("jump", "heading", "quat_zero", "quat_nonunit")
 
 
 class Normals:
@@ -125,24 +126,34 @@ class Fault:
 @dataclass(slots=True)
 class Measurement:
     t_s: float
-    eta_ned: tuple
+    eta_ned: tuple                    # psi: what quat_to_yaw reads from ``quat``
     nu_body: tuple | None = None      # the thesis' noisy velocity measurement, when enabled
+    quat: tuple | None = None         # (x, y, z, w) in a quaternion fault; None: from eta_ned
+
+
+def quat_to_yaw(x, y, z, w) -> float:
+    """The heading a plain decoder reads from a quaternion (atan2 of the yaw terms; 0 for the
+    zero quaternion, off for a non-unit one)."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
 class Mocap:
     """Qualisys emulation: capture at capture_rate_hz with sample-and-hold at the output rate,
-    noise, reflection-shadow jumps, frozen stretches, drop-outs, transport delay."""
+    noise, reflection-shadow jumps, frozen stretches, drop-outs, transport delay; heading
+    glitches and zero / non-unit quaternions (their own random stream: switching them on does
+    not move the other faults)."""
 
     def __init__(self, cfg, fs_hz: float, seed_seq: np.random.SeedSequence):
         self.cfg = cfg
         self.fs = fs_hz
-        s_noise, s_vel, s_fault = seed_seq.spawn(3)
+        s_noise, s_vel, s_fault, s_pose = seed_seq.spawn(4)
         nc = cfg.noise
         self.noise = ShapedNoise(nc.pos_filtered, nc.pos_added, nc.band_hz, nc.band_q, fs_hz,
                                  np.random.default_rng(s_noise))
         self.vel_noise = ShapedNoise(nc.vel_filtered, nc.vel_added, nc.band_hz, nc.band_q,
                                      fs_hz, np.random.default_rng(s_vel))
         self.u = Uniforms(np.random.default_rng(s_fault))
+        self.u_pose = Uniforms(np.random.default_rng(s_pose))
         self.capture_period = 1.0 / cfg.capture_rate_hz
         self.next_capture = 0.0
         self.held: tuple | None = None
@@ -155,14 +166,22 @@ class Mocap:
         self.active: dict[str, Fault] = {}
         self.jump_frames_left = 0
         self.jump_offset = (0.0, 0.0)
-        self.counts = {"freeze": 0, "jump": 0, "dropout": 0}
+        self.heading_frames_left = 0
+        self.heading_offset = 0.0
+        self.quat_frames_left = 0
+        self.quat_fault: tuple | None = None      # ("zero", 0.0) or ("nonunit", norm)
+        self.held_quat: tuple | None = None
+        self.counts = {k: 0 for k in FAULT_CODES.values()}
         self._left = {"freeze": self._gap(f.freeze_rate), "jump": self._gap(f.jump_rate),
-                      "dropout": self._gap(f.dropout_rate)}
+                      "dropout": self._gap(f.dropout_rate),
+                      "heading": self._gap(f.heading_rate, self.u_pose),
+                      "quat_zero": self._gap(f.quat_zero_rate, self.u_pose),
+                      "quat_nonunit": self._gap(f.quat_nonunit_rate, self.u_pose)}
         self._any_random = any(v is not None for v in self._left.values())
         self.samples = 0
         self.dropped = 0
 
-    def _gap(self, rate):
+    def _gap(self, rate, u=None):
         """Samples until the next start of a fault of ``rate`` starts per second.
 
         A start at each sample with probability p = rate / fs, independently (a Bernoulli
@@ -174,16 +193,17 @@ class Mocap:
         p = rate / self.fs
         if p >= 1.0:
             return 1
-        return 1 + int(math.log1p(-self.u()) / math.log1p(-p))
+        return 1 + int(math.log1p(-(u or self.u)()) / math.log1p(-p))
 
-    def _start(self, kind, t_s, dmin, dmax, size=0.0, pareto=False):
+    def _start(self, kind, t_s, dmin, dmax, size=0.0, pareto=False, u=None):
+        u = u or self.u
         if pareto:
             # truncated Pareto of shape 1 on [dmin, dmax], by inverting its distribution
             # function: 1/d = 1/dmin - u (1/dmin - 1/dmax)
-            dur = 1.0 / (1.0 / dmin - self.u() * (1.0 / dmin - 1.0 / dmax))
+            dur = 1.0 / (1.0 / dmin - u() * (1.0 / dmin - 1.0 / dmax))
         else:
-            dur = dmin + (dmax - dmin) * self.u()
-        ang = 2.0 * math.pi * self.u()
+            dur = dmin + (dmax - dmin) * u()
+        ang = 2.0 * math.pi * u()
         return Fault(kind, t_s, dur, size, False, (math.cos(ang), math.sin(ang)))
 
     def _random_starts(self, t_s, ended):
@@ -195,7 +215,7 @@ class Mocap:
         f = self.cfg.faults
         new = []
         left = self._left
-        for kind in ("freeze", "jump", "dropout"):
+        for kind in ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit"):
             n = left[kind]
             if n is None or kind in self.active or kind in ended:
                 continue
@@ -210,9 +230,24 @@ class Mocap:
             elif kind == "jump":
                 new.append(self._start(kind, t_s, 0.0, 0.0, f.jump_size_m))
                 left[kind] = self._gap(f.jump_rate)
-            else:
+            elif kind == "dropout":
                 new.append(self._start(kind, t_s, f.dropout_min_s, f.dropout_max_s))
                 left[kind] = self._gap(f.dropout_rate)
+            else:
+                u = self.u_pose
+                if kind == "heading":
+                    flt = self._start(kind, t_s, 0.0, 0.0, f.heading_size_rad, u=u)
+                    # a random sign (the direction's first component)
+                    flt.size_m = math.copysign(f.heading_size_rad, flt.direction[0])
+                    rate = f.heading_rate
+                elif kind == "quat_zero":
+                    flt = self._start(kind, t_s, 0.0, 0.0, 0.0, u=u)
+                    rate = f.quat_zero_rate
+                else:
+                    flt = self._start(kind, t_s, 0.0, 0.0, f.quat_nonunit_scale, u=u)
+                    rate = f.quat_nonunit_rate
+                new.append(flt)
+                left[kind] = self._gap(rate, u)
         return new
 
     def sample(self, t_s: float, eta_true, nu_true):
@@ -233,11 +268,21 @@ class Mocap:
         for flt in new:
             if flt.kind in active:
                 continue
-            if flt.kind == "jump":
-                self.jump_frames_left = f.jump_frames if not flt.scripted else max(
-                    1, int(round(flt.duration_s * cfg.capture_rate_hz)))
-                self.jump_offset = (flt.size_m * flt.direction[0], flt.size_m * flt.direction[1])
-                self.counts["jump"] += 1
+            if flt.kind in FRAME_FAULTS:
+                frames = max(1, int(round(flt.duration_s * cfg.capture_rate_hz)))
+                if flt.kind == "jump":
+                    self.jump_frames_left = f.jump_frames if not flt.scripted else frames
+                    self.jump_offset = (flt.size_m * flt.direction[0],
+                                        flt.size_m * flt.direction[1])
+                elif flt.kind == "heading":
+                    self.heading_frames_left = f.heading_frames if not flt.scripted else frames
+                    self.heading_offset = flt.size_m
+                else:
+                    self.quat_frames_left = f.quat_frames if not flt.scripted else frames
+                    self.quat_fault = ("zero", 0.0) if flt.kind == "quat_zero" else (
+                        "nonunit", flt.size_m if flt.size_m > 0.0 or not flt.scripted
+                        else f.quat_nonunit_scale)
+                self.counts[flt.kind] += 1
                 started.append(flt)
                 continue
             active[flt.kind] = flt
@@ -255,24 +300,38 @@ class Mocap:
                     x += self.jump_offset[0]
                     y += self.jump_offset[1]
                     self.jump_frames_left -= 1
-                self.held = (x, y, ssa(eta_true[2] + noise[2]))
+                psi = ssa(eta_true[2] + noise[2])
+                if self.heading_frames_left > 0:
+                    psi = ssa(psi + self.heading_offset)
+                    self.heading_frames_left -= 1
+                self.held_quat = None
+                if self.quat_frames_left > 0:
+                    self.quat_frames_left -= 1
+                    kind, norm = self.quat_fault
+                    if kind == "zero":
+                        q = (0.0, 0.0, 0.0, 0.0)
+                    else:
+                        q = (0.0, 0.0, norm * math.sin(0.5 * psi), norm * math.cos(0.5 * psi))
+                    self.held_quat = q
+                    psi = quat_to_yaw(*q)
+                self.held = (x, y, psi)
         nu_meas = None
         if cfg.velocity_measurement:
             vn = self.vel_noise() if cfg.noise_enabled else (0.0, 0.0, 0.0)
             nu_meas = (nu_true[0] + vn[0], nu_true[1] + vn[1], nu_true[2] + vn[2])
-        out = self.held
+        out, quat = self.held, self.held_quat
         if self.delay_n:
-            self.fifo.append((out, nu_meas))
+            self.fifo.append((out, nu_meas, quat))
             if len(self.fifo) <= self.delay_n:
                 out_pair = self.fifo[0]
             else:
                 out_pair = self.fifo.popleft()
-            out, nu_meas = out_pair
+            out, nu_meas, quat = out_pair
         if "dropout" in self.active:
             self.dropped += 1
             return None, started
         self.samples += 1
-        return Measurement(t_s, out, nu_meas), started
+        return Measurement(t_s, out, nu_meas, quat), started
 
 
 class Plant:
@@ -281,7 +340,7 @@ class Plant:
     def __init__(self, config: PlantConfig, model=None):
         self.config = config
         d = config.dynamics
-        self.model = model if model is not None else csad_model.load(d.vessel)
+        self.model = model if model is not None else csad_model.load(d.vessel, plant=True)
         self.dt_ns = int(round(1e9 / d.rate_hz))
         self.dt = self.dt_ns * 1e-9
         self._step_fn = METHODS[d.method]
@@ -305,6 +364,8 @@ class Plant:
         self.timed_out = False
         self.gm = [0.0, 0.0, 0.0]
         self.commands = 0
+        self.clamped = 0              # commands beyond thrusters.max_force, clamped
+        self.diverged: str | None = None
 
     # ------------------------------------------------------------------ thrusters
     def command(self, tau_body, t_s: float):
@@ -313,6 +374,13 @@ class Plant:
         if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tn)):
             raise ValueError(f"non-finite thrust command {(tx, ty, tn)} refused; last valid "
                              f"thrust held")
+        bx, by, bn = self.config.thrusters.max_force
+        if abs(tx) > bx or abs(ty) > by or abs(tn) > bn:
+            # beyond any thruster of the vessel: clamped to the physical bound, counted
+            self.clamped += 1
+            tx = max(-bx, min(bx, tx))
+            ty = max(-by, min(by, ty))
+            tn = max(-bn, min(bn, tn))
         lx, ly, ln = self.config.thrusters.limit
         if lx > 0.0:
             tx = -lx if tx < -lx else (lx if tx > lx else tx)
@@ -357,8 +425,24 @@ class Plant:
         """The measurement at the present time (call once per sample, before ``advance``)."""
         return self.mocap.sample(self.t, self.state[:3], self.state[3:])
 
+    #: A state beyond these (m/s, m/s, rad/s) is no ship's: the integration has diverged.
+    MAX_SPEED = (20.0, 20.0, 50.0)
+
+    def _check_state(self, st) -> str | None:
+        if not all(math.isfinite(v) for v in st):
+            return f"non-finite state {tuple(st)}"
+        u, v, r = st[3], st[4], st[5]
+        mu, mv, mr = self.MAX_SPEED
+        if abs(u) > mu or abs(v) > mv or abs(r) > mr:
+            return f"velocity ({u:.3g}, {v:.3g}, {r:.3g}) beyond any ship's ({mu}, {mv}, {mr})"
+        return None
+
     def advance(self):
-        """Integrate one sample with the thrust held over it."""
+        """Integrate one sample with the thrust held over it. A step that would leave the state
+        non-finite (or beyond MAX_SPEED) is not taken: ``diverged`` says why, the state stays
+        the last good one and no further step is integrated."""
+        if self.diverged is not None:
+            return self.state
         d = self.config.dynamics
         tau = self._thrust()
         wn = self._disturbance_ned()
@@ -374,6 +458,13 @@ class Plant:
             h = self.dt / d.substeps
             for _ in range(d.substeps):
                 st = self._step_fn(self.model, st, tau, h, self._unc, w_body)
+        mu, mv, mr = self.MAX_SPEED
+        # comparisons with NaN are false: one chain catches NaN, inf and a runaway
+        if not (abs(st[3]) <= mu and abs(st[4]) <= mv and abs(st[5]) <= mr
+                and abs(st[0]) < 1e9 and abs(st[1]) < 1e9 and abs(st[2]) < 1e9):
+            why = self._check_state(st) or f"state {tuple(st)} out of range"
+            self.diverged = f"at t = {self.t:.3f} s: {why}"
+            return self.state
         self.state = (st[0], st[1], ssa(st[2]), st[3], st[4], st[5])
         self.k += 1
         self.t = ns_to_s(self.k * self.dt_ns)
@@ -402,4 +493,4 @@ def simulate_open_loop(plant: Plant, tau_body, duration_s: float):
 
 
 __all__ = ["BandPass", "Fault", "Measurement", "Mocap", "Plant", "ShapedNoise",
-           "simulate_open_loop", "rk4_step"]
+           "quat_to_yaw", "simulate_open_loop", "rk4_step"]
