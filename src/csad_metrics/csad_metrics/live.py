@@ -19,10 +19,14 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
 
 Binds 127.0.0.1 unless ``--host`` says otherwise (with a warning: it exposes the graph).
 Prints ``live: ws://HOST:PORT (open in Foxglove: ...)`` on start; SIGINT/SIGTERM end it cleanly.
+``CSAD_LIVE_DEBUG=1`` shows the SDK's log (clients connecting, dropped messages).
 """
 from __future__ import annotations
 
 import argparse
+import importlib
+import logging
+import os
 import signal
 import sys
 import threading
@@ -47,7 +51,6 @@ from csad_common.spin import make_executor
 
 from . import live_core as core
 from .plot import SHIP_B, SHIP_L
-from .record import message_class
 
 LAYOUT = "config/foxglove/csad_dp.json"
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
@@ -57,6 +60,12 @@ BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
 LATCHED_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                             reliability=ReliabilityPolicy.RELIABLE,
                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def interface_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type``."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def _fg_parameter(name, type_code, value):
@@ -119,7 +128,16 @@ class Gateway:
         """[(type, value)] of ``names`` on ``node``."""
         res = self._call(GetParameters, f"{node}/get_parameters",
                          GetParameters.Request(names=list(names)))
-        return [_ros_fields(v) for v in res.values]
+        if len(res.values) == len(names):
+            return [_ros_fields(v) for v in res.values]
+        # rclpy answers nothing at all when one name is undeclared or declared without a
+        # value (an empty list parameter): ask one by one, those are "not set"
+        out = []
+        for n in names:
+            one = self._call(GetParameters, f"{node}/get_parameters",
+                             GetParameters.Request(names=[n])).values
+            out.append(_ros_fields(one[0]) if one else (core.NOT_SET, None))
+        return out
 
     def get(self, names):
         """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
@@ -260,7 +278,8 @@ class _Listener:
 
 class LiveBridge(Node):
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, ns: str = "/csad",
-                 discovery_period_s: float = 0.5, scene_period_s: float = 0.1, **kwargs):
+                 discovery_period_s: float = 0.5, scene_period_s: float = 0.1,
+                 time_period_s: float = 0.02, **kwargs):
         super().__init__("live", **kwargs)
         self.ns = ns.rstrip("/")
         self.lock = threading.Lock()
@@ -272,6 +291,8 @@ class LiveBridge(Node):
         self.unservable = {}        # topic -> reason
         self.fg_services = {}          # name -> type
         self.clock_ns = None
+        self.time_period_s = time_period_s
+        self._sent_ns, self._sent_at = None, 0.0
         self._poke = True
         self.latest = {}            # scene input key -> raw message
         self.scene_topics = {f"{self.ns}/{v}": k for k, v in core.SCENE_INPUTS.items()}
@@ -288,7 +309,7 @@ class LiveBridge(Node):
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         self._scene_types = {"estimate": Odometry, "target": MultiDOFJointTrajectory,
                              "reference": MultiDOFJointTrajectory}
-        self.create_subscription(message_class("rcl_interfaces/msg/ParameterEvent"),
+        self.create_subscription(interface_class("rcl_interfaces/msg/ParameterEvent"),
                                  "/parameter_events", self._on_parameter_event, 100)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()
@@ -320,7 +341,7 @@ class LiveBridge(Node):
                 continue
             try:
                 spec = core.channel_spec(topic, types[0])
-                cls = message_class(types[0])
+                cls = interface_class(types[0])
             except Exception as exc:  # noqa: BLE001 - a type without a definition, reported
                 self.unservable[topic] = str(exc)
                 self.counts["unservable"] += 1
@@ -342,15 +363,20 @@ class LiveBridge(Node):
                  if types and types[0] in core.SERVICE_TYPES}
         gone = [n for n in self.fg_services if n not in found]
         if gone:
-            self.server.remove_services(gone)
+            self.server.remove_services([n for n in gone if self.fg_services[n] is not None])
             for n in gone:
                 self.fg_services.pop(n)
         new = []
         for name, type_name in found.items():
             if name in self.fg_services:
                 continue
-            req, res = core.service_definition(type_name)
-            srv_cls = message_class(type_name)
+            try:
+                req, res = core.service_definition(type_name)
+                srv_cls = interface_class(type_name)
+            except Exception as exc:  # noqa: BLE001 - reported once, not offered
+                self.fg_services[name] = None
+                self.get_logger().warning(f"cannot offer {name} ({type_name}): {exc}")
+                continue
             schema = ServiceSchema(
                 name=type_name,
                 request=MessageSchema(encoding=core.ENCODING, schema=Schema(
@@ -384,6 +410,7 @@ class LiveBridge(Node):
         return want
 
     def _reconcile(self):
+        self._broadcast_time(force=True)
         want = self._wanted()
         for topic in want - set(self.subs):
             _ch, spec, cls = self.channels[topic]
@@ -404,6 +431,16 @@ class LiveBridge(Node):
         if topic in self.scene_topics:
             self.latest.pop(self.scene_topics[topic], None)
 
+    def _broadcast_time(self, force=False):
+        """The app's time, at most every ``time_period_s`` of wall time (a lockstep run can
+        tick /clock at kHz: every tick would flood a client's control queue)."""
+        now = time.monotonic()
+        if self.clock_ns is None or self.clock_ns == self._sent_ns:
+            return
+        if force or now - self._sent_at >= self.time_period_s:
+            self.server.broadcast_time(self.clock_ns)
+            self._sent_ns, self._sent_at = self.clock_ns, now
+
     def _now_ns(self):
         return self.clock_ns if self.clock_ns is not None else time.time_ns()
 
@@ -411,9 +448,10 @@ class LiveBridge(Node):
         if topic == "/clock":
             try:
                 self.clock_ns = core.clock_ns(data)
-                self.server.broadcast_time(self.clock_ns)
             except ValueError:
                 pass
+            else:
+                self._broadcast_time()
         key = self.scene_topics.get(topic)
         if key is not None:
             self.latest[key] = data
@@ -490,6 +528,9 @@ def main(argv=None):
         print(f"live: warning: --host {args.host} exposes the whole ROS graph (every topic, "
               "parameter changes, guidance start/stop) to anyone who can reach this address",
               file=sys.stderr)
+    if os.environ.get("CSAD_LIVE_DEBUG"):      # the SDK's own log (connections, drops)
+        logging.basicConfig(level=logging.DEBUG)
+        foxglove.set_log_level(logging.DEBUG)
     rclpy.init(args=[argv[0]] + ros_args)
     stop = {"flag": False}
 

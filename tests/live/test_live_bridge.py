@@ -1,0 +1,161 @@
+"""The bridge against the running graph, through a WebSocket client speaking the Foxglove
+protocol as the app does (real rclpy, real DDS, the bridge started by ``ros2 run``)."""
+import signal
+import threading
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from std_srvs.srv import Trigger
+
+from csad_bringup import twin
+from csad_bringup.graph import build_graph, run_lockstep
+from csad_common import msgdefs
+from csad_common.spin import make_executor
+from csad_metrics import live_core as core
+
+from livegraph import BridgeProcess, SteppingGraph
+from fgclient import FoxgloveClient
+
+pytestmark = pytest.mark.ros
+
+
+def _graph(seed=1):
+    return build_graph("lab2", overrides={"controller": {"law": "l1", "handling": "mrs"},
+                                          "guidance": {"size_m": 0.5},
+                                          "plant": {"seed": seed}})
+
+
+def _stamp_ns(h):
+    return h.stamp.sec * 1_000_000_000 + h.stamp.nanosec
+
+
+def _controller_laws(client, sid):
+    out = []
+    for _t, payload in client.data.get(sid, []):
+        for s in deserialize_message(payload, DiagnosticArray).status:
+            if s.name == "csad/controller":
+                out.append({kv.key: kv.value for kv in s.values}.get("law"))
+    return out
+
+
+def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_refusals(ros):
+    nodes = _graph()
+    published = {}
+    est = nodes["estimator"]
+    orig = est.pub_est.publish
+
+    def record(msg):
+        published[_stamp_ns(msg.header)] = serialize_message(msg)
+        orig(msg)
+    est.pub_est.publish = record
+    bridge = BridgeProcess()
+    graph = SteppingGraph(nodes).start()
+    probe = rclpy.create_node("probe")
+    client = None
+    try:
+        client = FoxgloveClient(bridge.port)
+        client.wait(lambda: client.server_info, 10, "serverInfo")
+        assert {"time", "parameters", "services"} <= set(client.server_info["capabilities"])
+
+        # every topic of the graph is advertised, raw CDR with the bags' ros2msg schema
+        def all_advertised():
+            graph_topics = dict(probe.get_topic_names_and_types())
+            return "/csad/state/estimate" in graph_topics and "/csad/control/tau" in \
+                graph_topics and all(t in client.channels for t in graph_topics) and \
+                graph_topics
+        graph_topics = client.wait(all_advertised, 30, "advertisements of every graph topic")
+        assert len(graph_topics) >= 12
+        for topic, types in graph_topics.items():
+            ch = client.channels[topic]
+            assert (ch["encoding"], ch["schemaEncoding"], ch["schemaName"]) == \
+                ("cdr", "ros2msg", types[0]), topic
+            assert ch["schema"] == msgdefs.definition(types[0]), topic
+        scene = client.channels[core.SCENE_TOPIC]
+        assert scene["schemaName"] == "foxglove.SceneUpdate"
+
+        # state/estimate: the messages decode to what the estimator published
+        sid = client.subscribe("/csad/state/estimate")
+        client.wait(lambda: len(client.data[sid]) >= 30, 30, "30 state/estimate messages")
+        matched = 0
+        for _t, payload in client.data[sid]:
+            m = deserialize_message(payload, Odometry)
+            ns = _stamp_ns(m.header)
+            assert ns in published, f"an estimate never published, stamp {ns}"
+            assert payload == published[ns]
+            mine = deserialize_message(published[ns], Odometry)
+            assert (m.pose.pose.position.x, m.pose.pose.position.y, m.twist.twist.angular.z) \
+                == (mine.pose.pose.position.x, mine.pose.pose.position.y,
+                    mine.twist.twist.angular.z)
+            matched += 1
+        assert matched >= 30
+        # /clock drives the app's time; messages carry the simulated time
+        client.wait(lambda: len(client.times) >= 5, 10, "Time frames")
+        assert client.times == sorted(client.times) and client.times[-1] > 0
+        assert client.times[-1] <= nodes["plant"].plant.t * 1e9 + 1
+        log_times = [t for t, _ in client.data[sid]]
+        assert log_times == sorted(log_times) and log_times[-1] < 10**12   # sim, not wall
+
+        # parameters: read, switch the law, see it on /diagnostics
+        assert client.get_parameters(["/csad/controller.law"]) == {"/csad/controller.law": "l1"}
+        every = client.get_parameters([])
+        assert every["/csad/controller.law"] == "l1"
+        assert any(k.startswith("/csad/plant.") for k in every) and len(every) > 50
+        diag = client.subscribe("/diagnostics")
+        client.wait(lambda: "l1" in _controller_laws(client, diag), 30, "law l1 on /diagnostics")
+        assert client.set_parameters({"/csad/controller.law": "npnv"}) == \
+            {"/csad/controller.law": "npnv"}
+        client.wait(lambda: "npnv" in _controller_laws(client, diag), 30,
+                    "law npnv on /diagnostics")
+        assert nodes["controller"].core.config.law == "npnv"
+
+        # a refused value: the node's reason comes back, the law stays
+        n_status = len(client.statuses)
+        assert client.set_parameters({"/csad/controller.law": "l2"}) == \
+            {"/csad/controller.law": "npnv"}
+        client.wait(lambda: len(client.statuses) > n_status, 10, "a status for the refusal")
+        refusal = client.statuses[n_status]
+        assert refusal["level"] == 2
+        assert refusal["message"].startswith("/csad/controller.law refused: unknown law 'l2'")
+        assert nodes["controller"].core.config.law == "npnv"
+        # bad input from the app: unknown names and wrong types, one line each, counted
+        n_status = len(client.statuses)
+        client.set_parameters({"/csad/controller.no_such": 1.0,
+                               "/csad/controller.law": 3.0})
+        client.wait(lambda: len(client.statuses) >= n_status + 2, 10, "two statuses")
+        msgs = [s["message"] for s in client.statuses[n_status:]]
+        assert "unknown parameter /csad/controller.no_such" in msgs
+        assert "/csad/controller.law: expected a string, got 3.0" in msgs
+
+        # services: guidance stop / start through the app
+        client.wait(lambda: {f"/csad/guidance/{s}" for s in ("start", "stop", "reset")}
+                    <= set(client.services), 20, "guidance services")
+        svc = client.services["/csad/guidance/stop"]
+        assert svc["type"] == "std_srvs/srv/Trigger"
+        enc, payload = client.call_service("/csad/guidance/stop",
+                                           serialize_message(Trigger.Request()))
+        res = deserialize_message(payload, Trigger.Response)
+        assert enc == "cdr" and res.success and res.message == "stopped: the target holds"
+        res = deserialize_message(client.call_service(
+            "/csad/guidance/start", serialize_message(Trigger.Request()))[1], Trigger.Response)
+        assert res.success and "started" in res.message
+
+        # the bridge's own scene: outline, path, target
+        scene_sid = client.subscribe(core.SCENE_TOPIC)
+        client.wait(lambda: any(b"ship" in p and b"target" in p and b"path" in p
+                                for _t, p in client.data[scene_sid]), 20, "a scene update")
+        assert graph.error is None
+    except BaseException:
+        bridge.stop(signal.SIGINT)
+        print("bridge:", bridge.proc.returncode, bridge.stderr()[-3000:])
+        raise
+    finally:
+        if client is not None:
+            client.close()
+        code, err = bridge.stop(signal.SIGINT)
+        graph.stop()
+        probe.destroy_node()
+    assert code == 0, err
+    assert "[live] stopped:" in err
