@@ -97,7 +97,9 @@ def test_no_fault_when_none_configured():
     s = stream(p, 20000)
     assert all(m is not None for m in s)
     assert max(_runs(s)) == 1
-    assert p.mocap.counts == {"freeze": 0, "jump": 0, "dropout": 0}
+    assert set(p.mocap.counts) == {"freeze", "jump", "dropout", "heading", "quat_zero",
+                                   "quat_nonunit"}
+    assert not any(p.mocap.counts.values())
 
 
 def test_freezes_appear_with_the_configured_rate_and_lengths():
@@ -191,3 +193,128 @@ def test_invalid_configuration_is_refused_with_a_reason():
         build(PlantConfig, {"dynamics": {"delta": -1.0}})
     with pytest.raises(ConfigError, match="unknown parameter"):
         build(PlantConfig, {"dynamics": {"detla": 1.0}})
+
+
+# ------------------------------------------------------------------ issue 10, item 5
+@pytest.mark.parametrize("profile", ["nominal", "thesis_sim"])
+def test_a_huge_command_without_a_limit_never_integrates_into_non_finite_state(profile):
+    """nominal and thesis_sim have no thrust limit; 1e6 N turned the state NaN in 30 ms."""
+    from csad_bringup.profiles import load_profile
+    cfg = load_profile(profile).plant
+    assert cfg.thrusters.limit == (0.0, 0.0, 0.0)
+    p = Plant(cfg)
+    for k in range(3000):
+        p.command((1e6, -1e6, 1e6), p.t)
+        p.measure()
+        p.advance()
+        assert all(math.isfinite(v) for v in p.state), (k, p.state)
+    assert p.diverged is None
+    assert p.clamped == 3000                                  # every command counted
+    assert p.tau_cmd == cfg.thrusters.max_force[:1] + (-cfg.thrusters.max_force[1],
+                                                        cfg.thrusters.max_force[2])
+    assert abs(p.nu[0]) < Plant.MAX_SPEED[0]
+
+
+def test_a_command_within_the_bound_is_not_clamped():
+    p = plant(thrusters={"limit": (0.0, 0.0, 0.0)})
+    p.command((12.0, -14.0, 3.0), 0.0)
+    assert p.tau_cmd == (12.0, -14.0, 3.0) and p.clamped == 0
+
+
+def test_a_diverging_integration_stops_with_the_last_good_state():
+    p = plant()
+    for _ in range(10):
+        p.command((1.0, 0.0, 0.0), p.t)
+        p.advance()
+    good, k = p.state, p.k
+    nan = float("nan")
+    p._step_fn = lambda model, st, tau, dt, unc, w: (st[0], st[1], st[2], nan, st[4], st[5])
+    p.advance()
+    assert p.diverged is not None and "non-finite state" in p.diverged
+    assert p.state == good and p.k == k          # the bad step was not taken
+    p._step_fn = lambda model, st, tau, dt, unc, w: st
+    p.advance()
+    assert p.k == k                              # and no step after it
+
+
+def test_max_force_is_a_bounded_parameter():
+    with pytest.raises(ConfigError):
+        plant(thrusters={"max_force": (0.0, 1.0, 1.0)})
+    with pytest.raises(ConfigError):
+        plant(thrusters={"max_force": (1e300, 1.0, 1.0)})
+
+
+# ------------------------------------------------------------------ issue 10, item 1 (plant)
+def _meas(p, n, tau=(0.5, 0.2, 0.1)):
+    out = []
+    p.command(tau, 0.0)
+    for _ in range(n):
+        m, started = p.measure()
+        out.append((m, tuple(p.state[:3]), started))
+        p.command(tau, p.t)
+        p.advance()
+    return out
+
+
+def test_heading_glitches_have_the_size_seed_and_rate_and_move_nothing_else():
+    base = {"capture_rate_hz": 100.0, "noise_enabled": False,
+            "faults": {"freeze_rate": 0.2, "jump_rate": 0.2}}
+    glitch = dict(base, faults=dict(base["faults"], heading_rate=0.5, heading_size_rad=0.1))
+    a = _meas(plant(seed=3, mocap=glitch), 60000)
+    b = _meas(plant(seed=3, mocap=glitch), 60000)
+    c = _meas(plant(seed=3, mocap=base), 60000)
+    assert [m.eta_ned for m, _, _ in a] == [m.eta_ned for m, _, _ in b]    # seeded
+    # the positions (and so the freezes and jumps) are those of the run without glitches
+    assert [m.eta_ned[:2] for m, _, _ in a] == [m.eta_ned[:2] for m, _, _ in c]
+    offsets = []
+    for (m, _, _), (m0, _, _) in zip(a, c):
+        d = csad_model.ssa(m.eta_ned[2] - m0.eta_ned[2])
+        if abs(d) > 1e-12:
+            offsets.append(d)
+    starts = sum(1 for _, _, st in a for f in st if f.kind == "heading")
+    assert 0.5 * 600 * 0.8 < starts < 0.5 * 600 * 1.2          # 0.5 per second over 600 s
+    assert len(offsets) <= starts and len(offsets) > 0.8 * starts   # one capture each
+    assert all(abs(abs(d) - 0.1) < 1e-9 for d in offsets)
+    assert 0.3 < sum(d > 0 for d in offsets) / len(offsets) < 0.7   # both signs
+
+
+def test_zero_and_non_unit_quaternions_are_emulated():
+    p = plant(mocap={"capture_rate_hz": 100.0, "noise_enabled": False,
+                     "faults": {"quat_zero_rate": 0.5, "quat_nonunit_rate": 0.5,
+                                "quat_nonunit_scale": 0.5}})
+    out = _meas(p, 30000)
+    zero = [m for m, _, _ in out if m.quat is not None and not any(m.quat)]
+    nonunit = [m for m, _, _ in out if m.quat is not None and any(m.quat)]
+    assert p.mocap.counts["quat_zero"] > 100 and p.mocap.counts["quat_nonunit"] > 100
+    # one capture each (a zero and a non-unit one starting at the same capture: the later)
+    assert 0.95 * p.mocap.counts["quat_zero"] <= len(zero) <= p.mocap.counts["quat_zero"]
+    assert 0.95 * p.mocap.counts["quat_nonunit"] <= len(nonunit) \
+        <= p.mocap.counts["quat_nonunit"]
+    assert all(m.eta_ned[2] == 0.0 for m in zero)            # what a plain decoder reads
+    for m in nonunit:
+        assert math.sqrt(sum(v * v for v in m.quat)) == pytest.approx(0.5)
+    clean = [m for m, _, _ in out if m.quat is None]
+    assert len(clean) == len(out) - len(zero) - len(nonunit)
+
+
+def test_scripted_heading_and_quaternion_faults():
+    p = plant(mocap={"capture_rate_hz": 100.0, "noise_enabled": False, "faults": {
+        "scripted": (4, 1.0, 0.01, -0.2, 5, 2.0, 0.03, 0.0, 6, 3.0, 0.01, 2.0)}})
+    out = _meas(p, 400)
+    by_t = {round(m.t_s, 2): (m, truth) for m, truth, _ in out}
+    m, truth = by_t[1.0]
+    assert csad_model.ssa(m.eta_ned[2] - truth[2]) == pytest.approx(-0.2)
+    assert by_t[0.99][0].eta_ned[2] == pytest.approx(by_t[0.99][1][2])
+    assert [by_t[t][0].quat for t in (2.0, 2.01, 2.02)] == [(0.0, 0.0, 0.0, 0.0)] * 3
+    assert by_t[2.03][0].quat is None
+    q = by_t[3.0][0].quat
+    assert math.sqrt(sum(v * v for v in q)) == pytest.approx(2.0)
+    assert p.mocap.counts["heading"] == 1 and p.mocap.counts["quat_zero"] == 1 \
+        and p.mocap.counts["quat_nonunit"] == 1
+
+
+def test_profiles_have_the_new_faults_off():
+    from csad_bringup.profiles import available, load_profile
+    for name in available():
+        f = load_profile(name).plant.mocap.faults
+        assert f.heading_rate == f.quat_zero_rate == f.quat_nonunit_rate == 0.0, name

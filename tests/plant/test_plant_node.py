@@ -1,5 +1,6 @@
 """The plant node's lockstep handshake, in-process with real rclpy: a late answer, a slow
 subscriber, refused commands."""
+import math
 import time
 
 import pytest
@@ -53,3 +54,92 @@ def test_handshake_survives_a_late_answer_and_a_slow_subscriber(ros):
     assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)          # the late 9 N was not applied later
     for n in (plant, ctl, slow):
         n.destroy_node()
+
+
+def _graph(plant_params, answer_stamp=None):
+    """A plant and a fake controller that answers every pose (with ``answer_stamp(ns)`` as the
+    stamp when given); returns plant, nodes, executor, the poses seen, the publisher."""
+    from csad_plant.node import PlantNode
+    from csad_common.msgs import ns_to_stamp
+    plant = PlantNode(namespace="/csad", parameter_overrides=[
+        Parameter("mocap.capture_rate_hz", value=100.0), *plant_params])
+    ctl = rclpy.create_node("fake_controller", namespace="/csad")
+    pub = ctl.create_publisher(WrenchStamped, "control/tau", DATA)
+    seen = []
+
+    def answer(msg):
+        seen.append(msg)
+        pub.publish(wrench_msg((1.0, 0.0, 0.0), msg.header.stamp))
+    ctl.create_subscription(PoseStamped, "qualisys/pose", answer, DATA)
+    ex = make_executor()
+    for n in (plant, ctl):
+        ex.add_node(n)
+    plant._wait_for_graph(ex)
+    return plant, (plant, ctl), ex, seen, pub
+
+
+def test_a_command_stamped_in_the_future_is_refused(ros):
+    """Issue 10 item 4: a 10 s future stamp must not become 'the newest command'."""
+    from csad_common.msgs import ns_to_stamp
+    plant, nodes, ex, seen, pub = _graph([Parameter("node.lockstep_timeout_s", value=1.0)])
+    for _ in range(5):
+        plant.lockstep_step(ex)
+    pub.publish(wrench_msg((9.0, 9.0, 9.0), ns_to_stamp(plant.plant.k * plant.ns + 10**10)))
+    for _ in range(20):
+        plant.lockstep_step(ex)
+    c = plant.counts
+    assert c["refused_future"] == 1
+    assert c["answers"] == 25 and c["timeouts"] == 0
+    assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)          # the future 9 N never applied
+    # a late answer (older sample) is still taken when it is the newest command
+    pub.publish(wrench_msg((2.0, 0.0, 0.0), ns_to_stamp(plant.plant.k * plant.ns)))
+    t_end = time.monotonic() + 5.0
+    while plant.plant.tau_cmd != (2.0, 0.0, 0.0) and time.monotonic() < t_end:
+        ex.spin_once(timeout_sec=0.05)
+    assert plant.plant.tau_cmd == (2.0, 0.0, 0.0)
+    for n in nodes:
+        n.destroy_node()
+
+
+def test_a_diverged_plant_says_so_at_error_and_stops_publishing(ros):
+    """Issue 10 item 5: never NaN on the graph with diagnostics 'running'."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from csad_common.qos import DIAG
+    plant, nodes, ex, seen, _pub = _graph([])
+    diags = []
+    mon = rclpy.create_node("monitor")
+    mon.create_subscription(DiagnosticArray, "/diagnostics", diags.append, DIAG)
+    ex.add_node(mon)
+    for _ in range(10):
+        plant.lockstep_step(ex)
+    nan = float("nan")
+    plant.plant._step_fn = lambda model, st, tau, dt, unc, w: (nan,) * 6
+    plant.lockstep_step(ex)
+    assert plant.stopped
+    n_seen = len(seen)
+    for _ in range(5):
+        plant.lockstep_step(ex)
+    t_end = time.monotonic() + 2.0
+    while time.monotonic() < t_end:
+        ex.spin_once(timeout_sec=0.05)
+    assert len(seen) == n_seen == 11                       # nothing after the divergence
+    assert all(math.isfinite(m.pose.position.x) for m in seen)
+    errors = [s for a in diags for s in a.status if s.name == "csad/plant" and s.level == b"\x02"]
+    assert errors and "diverged" in errors[-1].message
+    assert plant.run(ex) == 1                              # the node ends with an error
+    for n in (*nodes, mon):
+        n.destroy_node()
+
+
+def test_a_zero_quaternion_fault_reaches_the_pose_message(ros):
+    plant, nodes, ex, seen, _pub = _graph([Parameter(
+        "mocap.faults.scripted", value=[5.0, 0.05, 0.01, 0.0, 6.0, 0.1, 0.01, 2.0])])
+    for _ in range(15):
+        plant.lockstep_step(ex)
+    q = {round(stamp_to_ns(m.header.stamp) * 1e-9, 2): m.pose.orientation for m in seen}
+    assert (q[0.05].x, q[0.05].y, q[0.05].z, q[0.05].w) == (0.0, 0.0, 0.0, 0.0)
+    n = math.sqrt(q[0.1].z ** 2 + q[0.1].w ** 2 + q[0.1].x ** 2 + q[0.1].y ** 2)
+    assert n == pytest.approx(2.0)
+    assert q[0.04].w == pytest.approx(1.0, abs=1e-3)
+    for n_ in nodes:
+        n_.destroy_node()

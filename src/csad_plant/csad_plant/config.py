@@ -5,7 +5,14 @@ from dataclasses import dataclass
 
 from csad_model.config import ConfigError, param
 
-FAULT_TYPES = ("freeze", "jump", "dropout")
+FAULT_TYPES = ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit")
+#: Scripted fault type codes (FaultConfig.scripted).
+FAULT_CODES = {1: "freeze", 2: "jump", 3: "dropout", 4: "heading", 5: "quat_zero",
+               6: "quat_nonunit"}
+#: The force no thrust command can exceed, limit or no limit (N, N, N m): about 30 times the
+#: thrust that holds the CSAD's measured top speeds (Section 4.3.2). A larger command is clamped
+#: and counted; below it the RK4 integration of the model at 100 Hz stays finite.
+MAX_FORCE = (100.0, 100.0, 100.0)
 
 
 @dataclass(frozen=True)
@@ -34,6 +41,9 @@ class ThrusterConfig:
                          lo=0.0, hi=10.0)
     timeout_s: float = param(1.0, "no command for this long: thrust goes to zero (s)",
                              lo=0.01, hi=60.0)
+    max_force: tuple = param(MAX_FORCE, "physical bound on any command per DOF (N, N, N m), "
+                             "also without a limit: larger commands are clamped and counted",
+                             lo=0.0, lo_open=True, hi=1e4)
 
 
 @dataclass(frozen=True)
@@ -81,8 +91,21 @@ class FaultConfig:
     dropout_rate: float = param(0.0, "drop-outs (no message at all) per second", lo=0.0, hi=10.0)
     dropout_min_s: float = param(0.05, "shortest drop-out (s)", lo=0.0, hi=60.0)
     dropout_max_s: float = param(0.5, "longest drop-out (s)", lo=0.0, hi=60.0)
+    heading_rate: float = param(0.0, "heading glitches per second: the captured heading off by "
+                                "heading_size_rad (random sign) for heading_frames captures",
+                                lo=0.0, hi=10.0)
+    heading_size_rad: float = param(0.1, "heading glitch size (rad)", lo=0.0, hi=3.14159)
+    heading_frames: int = param(1, "capture frames a heading glitch lasts", lo=1, hi=100)
+    quat_zero_rate: float = param(0.0, "zero quaternions (0, 0, 0, 0) per second", lo=0.0,
+                                  hi=10.0)
+    quat_nonunit_rate: float = param(0.0, "non-unit quaternions per second: the true one "
+                                     "scaled by quat_nonunit_scale", lo=0.0, hi=10.0)
+    quat_nonunit_scale: float = param(1.5, "norm of a non-unit quaternion", lo=0.0, hi=1e3)
+    quat_frames: int = param(1, "capture frames a quaternion fault lasts", lo=1, hi=100)
     scripted: tuple = param((), "scripted faults: flat list of (type code, start s, duration s, "
-                            "size m); type codes 1 freeze, 2 jump, 3 dropout", length=None)
+                            "size); type codes 1 freeze, 2 jump (size m), 3 dropout, 4 heading "
+                            "glitch (size rad, signed), 5 zero quaternion, 6 non-unit quaternion "
+                            "(size: its norm)", length=None)
 
     def validate(self):
         for a, b in (("freeze_min_s", "freeze_max_s"), ("dropout_min_s", "dropout_max_s")):
@@ -95,9 +118,11 @@ class FaultConfig:
             raise ConfigError("scripted: expected groups of 4 values (type, start_s, duration_s, "
                               f"size_m), got {len(self.scripted)} values")
         for i in range(0, len(self.scripted), 4):
-            if int(self.scripted[i]) not in (1, 2, 3):
+            if int(self.scripted[i]) not in FAULT_CODES or self.scripted[i] != int(
+                    self.scripted[i]):
                 raise ConfigError(f"scripted[{i}]: unknown fault type {self.scripted[i]}; "
-                                  "expected 1 (freeze), 2 (jump) or 3 (dropout)")
+                                  "expected 1 (freeze), 2 (jump), 3 (dropout), 4 (heading), "
+                                  "5 (zero quaternion) or 6 (non-unit quaternion)")
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,7 @@ from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
 from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
                                parse_recorder_topics)
 from csad_common.spin import run as run_node
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp
 from csad_common.stats import RollingStats
 from csad_model.config import param
 
@@ -59,6 +60,10 @@ class PlantNodeConfig:
     wait_ready: str = param("", "before step 0, wait for these nodes (comma-separated names) "
                             "to announce on /csad/ready that their inputs are connected; empty "
                             "= every announcer discovered")
+    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a control/tau stamped further ahead "
+                                "of the plant's clock than this is refused and counted (s; "
+                                "csad_common.stamps); in lockstep the plant's clock is the "
+                                "sample time", lo=0.0, hi=60.0)
     max_recorder_lag_s: float = param(2.0, "in lockstep, wait while a recorder "
                                       "(/recorder/progress) is further behind than this (s, "
                                       "simulated); 0 = never wait", lo=0.0, hi=3600.0)
@@ -94,8 +99,9 @@ class PlantNode(Node):
         self.awaited_ns: int | None = None
         self.answered = False
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
-                       "refused_nonfinite": 0, "refused_frame": 0, "faults": 0,
-                       "recorder_waits": 0}
+                       "refused_nonfinite": 0, "refused_frame": 0, "refused_future": 0,
+                       "faults": 0, "recorder_waits": 0}
+        self.stopped = False          # the state diverged: nothing more is published
         self.last_refusal = ""
         self._next_diag_ns = 0
         self._t_wall0 = time.perf_counter()
@@ -125,6 +131,17 @@ class PlantNode(Node):
             self.last_refusal = f"thrust in frame '{msg.header.frame_id}', expected '{BODY}'"
             return
         stamp = stamp_to_ns(msg.header.stamp)
+        # in lockstep the plant's clock is the sample time, known from t = 0 on (max(.., 1):
+        # check_stamp treats 0 as "no clock yet")
+        now_ns = max(self.plant.k * self.ns, 1) if self.lockstep else \
+            self.get_clock().now().nanoseconds
+        if check_stamp(stamp, now_ns,
+                       max_future_ns=int(self.node_params.config.max_future_s * 1e9)) == FUTURE:
+            # a command from the future would become "the newest" and mask every true one
+            self.counts["refused_future"] += 1
+            self.last_refusal = (f"thrust stamped {(stamp - now_ns) * 1e-9:.3f} s ahead of the "
+                                 "plant's clock")
+            return
         if self.lockstep:
             if self.awaited_ns is not None and stamp == self.awaited_ns and not self.answered:
                 self.answered = True
@@ -195,7 +212,11 @@ class PlantNode(Node):
                     "type": f.kind, "start_s": f.start_s, "duration_s": f.duration_s,
                     "size_m": f.size_m, "scripted": f.scripted})))
         if meas is not None:
-            self.pub_pose.publish(pose_msg(meas.eta_ned, stamp))
+            pose = pose_msg(meas.eta_ned, stamp)
+            if meas.quat is not None:         # a quaternion fault: the raw (bad) quaternion
+                o = pose.pose.orientation
+                o.x, o.y, o.z, o.w = (float(v) for v in meas.quat)
+            self.pub_pose.publish(pose)
             if meas.nu_body is not None:
                 self.pub_meas.publish(odom_msg(meas.eta_ned, meas.nu_body, stamp))
         self.counts["samples"] += 1
@@ -211,13 +232,16 @@ class PlantNode(Node):
             level, msg = dg.ERROR, f"{c['timeouts']} lockstep answers missing (timed out)"
         elif self.plant.timed_out:
             level, msg = dg.WARN, "no thrust command: thrust set to zero"
-        elif c["refused_nonfinite"] or c["refused_frame"]:
+        elif c["refused_nonfinite"] or c["refused_frame"] or c["refused_future"]:
             level, msg = dg.WARN, f"commands refused: {self.last_refusal}"
+        elif self.plant.clamped:
+            level, msg = dg.WARN, (f"{self.plant.clamped} commands beyond the physical bound "
+                                   f"{self.plant.config.thrusters.max_force} clamped")
         wall = time.perf_counter() - self._t_wall0
         if self.lockstep and t_ns and t_ns % int(10e9) < self.ns:
             self.get_logger().info(f"progress: t = {self.plant.t:.0f} s simulated, real-time "
                                    f"factor {self.plant.t / wall if wall > 0 else 0.0:.1f}x")
-        vals = dict(c, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
+        vals = dict(c, clamped_max_force=self.plant.clamped, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
                     thrust_timed_out=self.plant.timed_out, thrust=self.plant.tau_thrust,
                     mode=self.node_params.config.mode)
         if not self.lockstep:
@@ -233,10 +257,28 @@ class PlantNode(Node):
         if self._t_tick is not None and self.counts["samples"] >= 100:   # after the first 1 s
             self.period.add(t_wall - self._t_tick)
         self._t_tick = t_wall
+        if self.stopped:
+            return
         stamp = now.to_msg()
         self._publish_sample(stamp)
         self._health(stamp, now.nanoseconds - self._t0_ns)
         self.plant.advance()
+        self._check_diverged(stamp)
+
+    def _check_diverged(self, stamp) -> bool:
+        """The integration left the physical state: say so at ERROR, publish nothing more."""
+        why = self.plant.diverged
+        if why is None or self.stopped:
+            return self.stopped
+        self.stopped = True
+        if self.timer is not None:
+            self.timer.cancel()
+        msg = f"plant state diverged {why}; stopped publishing (last good state kept)"
+        self.get_logger().error(msg)
+        self.pub_diag.publish(dg.array(stamp, dg.status(
+            "csad/plant", dg.ERROR, msg, dict(self.counts, clamped_max_force=self.plant.clamped,
+                                               t_s=self.plant.t, diverged=why))))
+        return True
 
     # ------------------------------------------------------------------ lockstep
     def _wait_for_graph(self, ex):
@@ -276,6 +318,8 @@ class PlantNode(Node):
     def lockstep_step(self, ex):
         """One lockstep sample: clock, truth, measurement, wait for the answer, integrate."""
         cfg = self.node_params.config
+        if self.stopped:
+            return self.plant.k * self.ns
         if self._reset_requested:
             self._reset_requested = False
             self.plant.reset()
@@ -309,14 +353,15 @@ class PlantNode(Node):
         self.awaited_ns = None
         self._health(stamp, t_ns)
         self.plant.advance()
+        self._check_diverged(stamp)
         return t_ns
 
     def run(self, ex):
         """The lockstep loop (realtime mode just spins)."""
         if not self.lockstep:
-            while rclpy.ok():
+            while rclpy.ok() and not self.stopped:
                 ex.spin_once(timeout_sec=0.1)
-            return 0
+            return 1 if self.stopped else 0
         self._wait_for_graph(ex)
         self._t_wall0 = time.perf_counter()
         run_ns = int(self.node_params.config.run_time_s * 1e9)
@@ -324,6 +369,8 @@ class PlantNode(Node):
             if run_ns and self.plant.k * self.ns > run_ns:
                 break
             self.lockstep_step(ex)
+            if self.stopped:
+                return 1
         return 0
 
 
