@@ -159,3 +159,99 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         probe.destroy_node()
     assert code == 0, err
     assert "[live] stopped:" in err
+
+
+class Watcher(threading.Thread):
+    """An app that watches everything: connects to each bridge it is given, subscribes to every
+    channel, counts the messages per bridge, reconnects to the next bridge when one dies."""
+
+    def __init__(self):
+        super().__init__(daemon=True)
+        self.ports = []
+        self.received = {}          # port -> messages
+        self.stop_flag = threading.Event()
+        self.error = None
+
+    def run(self):
+        done = set()
+        try:
+            while not self.stop_flag.is_set():
+                todo = [p for p in self.ports if p not in done]
+                if not todo:
+                    self.stop_flag.wait(0.05)
+                    continue
+                port = todo[0]
+                done.add(port)
+                self._watch(port)
+        except Exception as exc:  # noqa: BLE001 - reported by the test
+            self.error = exc
+
+    def _watch(self, port):
+        from websockets.exceptions import ConnectionClosed
+        client = FoxgloveClient(port)
+        subscribed = set()
+        self.received[port] = 0
+        try:
+            while not self.stop_flag.is_set():
+                for topic in list(client.channels):
+                    if topic not in subscribed:
+                        client.subscribe(topic)
+                        subscribed.add(topic)
+                client.pump(0.05)
+                self.received[port] = sum(len(v) for v in client.data.values())
+                for v in client.data.values():
+                    del v[:-10]                      # keep the memory small
+        except (ConnectionClosed, OSError):
+            return                                   # the bridge died: next one
+        finally:
+            try:
+                client.close()
+            except Exception:  # noqa: BLE001
+                pass
+
+
+def test_bridge_killed_and_restarted_during_a_run_costs_the_run_nothing(ros):
+    """The same seed with a bridge watched by an app, SIGKILLed at 5 s and a new one from
+    10 s: the run completes, without a lockstep timeout, with the leg switches and metrics of
+    the offline twin (as tests/system's graph-equals-twin test, 1e-6 relative)."""
+    nodes = _graph(seed=7)
+    watcher = Watcher()
+    watcher.start()
+    bridges = [BridgeProcess()]
+    watcher.ports.append(bridges[0].port)
+    state = {"phase": 0, "received_before_kill": 0}
+
+    def until():
+        t = nodes["plant"].plant.t
+        if state["phase"] == 0 and t > 5.0 and watcher.received.get(bridges[0].port, 0) > 100:
+            state["received_before_kill"] = watcher.received[bridges[0].port]
+            bridges[0].kill()                        # SIGKILL: no goodbye to DDS
+            state["phase"] = 1
+        elif state["phase"] == 1 and t > 10.0:
+            bridges.append(BridgeProcess())          # a few seconds of wall time, no sim time
+            watcher.ports.append(bridges[1].port)
+            state["phase"] = 2
+        return False
+    ex = make_executor()
+    try:
+        assert run_lockstep(nodes, ex, max_wall_s=600, until=until)
+    finally:
+        watcher.stop_flag.set()
+        watcher.join(timeout=10)
+        code, err = bridges[-1].stop(signal.SIGTERM)
+        for b in bridges:
+            b.kill()
+    assert state["phase"] == 2 and watcher.error is None
+    assert state["received_before_kill"] > 100
+    assert watcher.received.get(bridges[1].port, 0) > 100, "the second bridge served nothing"
+    assert code == 0, err
+    live = nodes["metrics"].summary
+    assert live["completed"] and nodes["plant"].counts["timeouts"] == 0
+    for n in nodes.values():
+        ex.remove_node(n)
+        n.destroy_node()
+    r = twin.run("lab2", law="l1", handling="mrs", seed=7,
+                 overrides={"guidance": {"size_m": 0.5}})
+    assert [round(t * 100) for t in live["leg_switch_s"]] == r.leg_switch_steps
+    for k in ("iae", "iaew", "iadc", "energy"):
+        assert live["metrics"]["total"][k] == pytest.approx(r.metrics["total"][k], rel=1e-6)
