@@ -15,20 +15,14 @@ N_RUNS = 4 * 4 + 4          # 4 L2 values x 4 seeds, and the reference (the prof
 
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory, pinned_env):
-    """The small study run serially in this process: the table the others must reproduce."""
-    from csad_bringup.study import load_study, run_study
+    """The small study run serially (no dask): the table the others must reproduce. In a fresh
+    process, as the others: the code they import is the tree's as it is now."""
     tmp = tmp_path_factory.mktemp("serial")
     study = small_study(tmp / "small.yaml")
-    old = os.environ.get("CSAD_STUDY_CODE_VERSION")
-    os.environ["CSAD_STUDY_CODE_VERSION"] = pinned_env["CSAD_STUDY_CODE_VERSION"]
-    try:
-        s = run_study(load_study(str(study)), tmp / "out", serial=True, show_progress=False,
-                      plots=False, say=lambda *a, **k: None)
-    finally:
-        if old is None:
-            os.environ.pop("CSAD_STUDY_CODE_VERSION")
-        else:
-            os.environ["CSAD_STUDY_CODE_VERSION"] = old
+    r = subprocess.run(study_cmd(study, tmp / "out", "--serial"), env=pinned_env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    s = json.loads((tmp / "out" / "study.json").read_text())
     assert s["complete"] and s["computed"] == N_RUNS and s["failed"] == 0
     return study, by_key(tmp / "out" / "results.csv")
 
