@@ -4,9 +4,14 @@ Subscribes ``state/estimate``; answers every estimate with ``guidance/target`` s
 estimate's stamp (``joint_names[0]`` = ``leg:<k>``, ``leg:<k>:done`` when complete); publishes
 ``guidance/leg`` (std_msgs/Int32) when the leg changes and ``guidance/complete``
 (std_msgs/Bool, latched). Services ``~/start``, ``~/stop``, ``~/reset`` (std_srvs/Trigger).
-The switching tolerance is evaluated on the estimated pose.
+The switching tolerance is evaluated on the estimated pose. An estimate stamped further ahead of
+the node's clock than ``node.max_future_s`` (csad_common.stamps; in lockstep the clock is the
+plant's ``/clock``) is refused and counted on ``/diagnostics``: it would otherwise be answered
+and its stamp become the controller's latest.
 """
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -16,19 +21,29 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
-from csad_common.msgs import finite, odom_to_state, stamp_to_s, target_msg
+from csad_common.msgs import finite, odom_to_state, stamp_to_ns, stamp_to_s, target_msg
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp
+from csad_model.config import param
 
 from .core import Guidance, GuidanceConfig
+
+
+@dataclass(frozen=True)
+class GuidanceNodeConfig:
+    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "an estimate stamped further ahead of "
+                                "the node's clock than this is refused and counted (s)",
+                                lo=0.0, hi=60.0)
 
 
 class GuidanceNode(Node):
     def __init__(self, **kwargs):
         super().__init__("guidance", **kwargs)
         self.params = ConfigParameters(self, GuidanceConfig, on_change=self._on_change)
+        self.node_params = ConfigParameters(self, GuidanceNodeConfig, prefix="node.")
         self.core = Guidance(self.params.config)
         self.pub_target = self.create_publisher(MultiDOFJointTrajectory, "guidance/target", DATA)
         self.pub_leg = self.create_publisher(Int32, "guidance/leg", LATCHED)
@@ -40,6 +55,8 @@ class GuidanceNode(Node):
         self.create_service(Trigger, "~/stop", self._stop)
         self.create_service(Trigger, "~/reset", self._reset)
         self.refused = 0
+        self.refused_future = 0
+        self.last_refusal = ""
         self._leg = None
         self._done = False
         self.pub_done.publish(Bool(data=False))
@@ -69,6 +86,18 @@ class GuidanceNode(Node):
         eta, _nu, _var = odom_to_state(msg)
         if not finite(eta):
             self.refused += 1
+            self.last_refusal = f"non-finite pose {eta}"
+            return
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        now_ns = self.get_clock().now().nanoseconds
+        if check_stamp(stamp_ns, now_ns, max_future_ns=int(
+                self.node_params.config.max_future_s * 1e9)) == FUTURE:
+            self.refused_future += 1
+            self.last_refusal = (f"estimate stamped {(stamp_ns - now_ns) * 1e-9:.3f} s ahead "
+                                 "of the clock")
+            if self.refused_future in (1, 10, 100, 1000):
+                self.get_logger().warning(f"refused: {self.last_refusal} "
+                                          f"({self.refused_future} so far)")
             return
         out = self.core.step(stamp_to_s(msg.header.stamp), eta)
         label = f"leg:{out.leg}" + (":done" if out.done else "")
@@ -87,10 +116,16 @@ class GuidanceNode(Node):
     def _diagnostics(self):
         c = self.core
         vals = {"leg": c.leg, "legs": c.n_legs, "done": c.done, "started": c.started,
-                "refused_nonfinite": self.refused, "goal": c.goal()}
+                "refused_nonfinite": self.refused, "refused_future": self.refused_future,
+                "goal": c.goal()}
+        text = "complete" if c.done else f"leg {c.leg + 1} of {c.n_legs}"
+        level = dg.OK
+        if self.refused or self.refused_future:
+            level = dg.WARN
+            text += (f"; {self.refused + self.refused_future} estimates refused: "
+                     f"{self.last_refusal}")
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
-            "csad/guidance", dg.OK, "complete" if c.done else f"leg {c.leg + 1} of {c.n_legs}",
-            vals)))
+            "csad/guidance", level, text, vals)))
 
 
 def main(argv=None):
