@@ -158,6 +158,7 @@ class PoseEstimator:
         self.last_distinct: tuple | None = None   # unwrapped
         self.t_distinct: float | None = None
         self.jump_run = 0
+        self._jump_candidate = None
         self.var_ema = 0.0
         self.var_failed = False
         self.dr_since: float | None = None
@@ -353,14 +354,21 @@ class PoseEstimator:
         self.var_failed = failed
         thr = max(cfg.jump_m, 5.0 * math.sqrt(self.var_ema))
         if math.sqrt(d2) > thr or abs(ip) > cfg.jump_rad:
+            # a persisting jump is the same new position again and again; outliers that
+            # disagree with each other start the count again
+            cand = self._jump_candidate
+            if cand is None or self.jump_run == 0 or math.hypot(
+                    sample_u[0] - cand[0], sample_u[1] - cand[1]) > thr or abs(
+                    sample_u[2] - cand[2]) > cfg.jump_rad:
+                self.jump_run = 0
+            self._jump_candidate = sample_u
             self.jump_run += 1
             if self.jump_run >= cfg.jump_accept_after:
                 c.jumps_accepted += 1
                 self._reinit()
                 self._set_distinct(sample_u, t_s)
                 return False
-            if self.jump_run == 1:
-                c.jumps_refused += 1
+            c.jumps_refused += 1
             return True
         return False
 

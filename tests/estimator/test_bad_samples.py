@@ -1,0 +1,124 @@
+"""Bad single samples (issue 10, items 1-3): a heading outlier leaves no offset, impossible
+quaternions are refused with the reason, huge but finite values never reach the estimate."""
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from csad_common.bag import BagReader
+from csad_common.cdr import pose_stamped
+from csad_estimator.config import EstimatorConfig
+from csad_estimator.core import make_estimator
+from csad_model import ssa
+from csad_model.config import build
+from csad_model.frames import quat_to_yaw, yaw_to_quat
+
+ROOT = Path(__file__).resolve().parents[2]
+KINDS = ["thesis", "observer"]
+
+
+def steady(kind, psi=0.3, capture=50.0):
+    """A ship at rest at (1, 2, psi), seen at ``capture`` Hz with a small deterministic jitter."""
+    est = make_estimator(build(EstimatorConfig, {"kind": kind}))
+    per = int(round(100 / capture))
+
+    def pose(k):
+        c = k // per                            # the capture this sample holds
+        j = 1e-4 * math.sin(0.7 * c)
+        return (1.0 + j, 2.0 - j, psi + 0.5 * j)
+    return est, pose
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("glitch", ["plus_0.1_rad", "zero_quaternion", "heading_pi"])
+def test_one_heading_outlier_leaves_no_offset(kind, glitch):
+    est, pose = steady(kind)
+    k_bad = 500
+    for k in range(2500):                       # 25 s; the glitch at 5 s
+        t = k * 0.01
+        x, y, psi = pose(k)
+        if k == k_bad:
+            if glitch == "zero_quaternion":
+                e = est.step_pose(t, x, y, 0.0, 0.0, 0.0, 0.0)
+                assert not e.accepted and "quaternion norm" in e.reason
+                continue
+            psi = psi + (0.1 if glitch == "plus_0.1_rad" else math.pi)
+        e = est.step_pose(t, x, y, *yaw_to_quat(psi))
+        if k == k_bad:
+            assert not e.accepted
+    # 20 s after the glitch the heading is the true one (it was 0.400 or 0.000 before the fix)
+    assert abs(ssa(e.eta_ned[2] - 0.3)) < 1e-3
+    assert est.counters.jumps_accepted == 0
+
+
+def test_the_real_heading_glitch_at_11_29_s_leaves_no_growing_offset():
+    """bags/mclab_2017-07-25_17-33-53: a heading jump at 11.29 s is refused; the estimate
+    follows the measured heading afterwards (the offset was 0.24 deg to the end)."""
+    est = make_estimator(build(EstimatorConfig, {}))
+    offs = []
+    t0 = None
+    for m in BagReader(ROOT / "bags" / "mclab_2017-07-25_17-33-53").messages():
+        if not m.topic.endswith("qualisys/pose"):
+            continue
+        sec, nsec, x, y, _z, qx, qy, qz, qw = pose_stamped(m.data)
+        t = sec + nsec * 1e-9
+        t0 = t if t0 is None else t0
+        e = est.step_pose(t, x, y, qx, qy, qz, qw)
+        if t - t0 > 15.0 and e.mode == "normal":
+            offs.append(abs(ssa(e.eta_ned[2] - quat_to_yaw(qx, qy, qz, qw))))
+    assert est.counters.jumps_refused >= 1
+    assert np.mean(offs) < math.radians(0.1)
+
+
+def test_quaternions_zero_non_unit_and_tilted():
+    est = make_estimator(EstimatorConfig())
+    q = yaw_to_quat(0.5)
+    assert est.step_pose(0.0, 0.0, 0.0, *q).accepted
+    e = est.step_pose(0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert not e.accepted and "quaternion norm 0" in e.reason
+    e = est.step_pose(0.02, 0.0, 0.0, *(1.5 * v for v in q))          # non-unit: normalised
+    assert e.accepted and est.counters.quaternion_normalised == 1
+    assert e.eta_ned[2] == pytest.approx(0.5, abs=1e-9)
+    s = math.sin(math.radians(30) / 2)                                 # 30 deg of roll
+    e = est.step_pose(0.03, 0.0, 0.0, s, 0.0, 0.0, math.sqrt(1 - s * s))
+    assert not e.accepted and "tilted 30.0 deg" in e.reason
+    e = est.step_pose(0.04, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0)
+    assert not e.accepted and est.counters.refused_quaternion == 3
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_huge_but_finite_values_are_refused_and_never_published(kind):
+    est, pose = steady(kind)
+    outs = []
+    for k in range(2000):
+        t = k * 0.01
+        x, y, psi = pose(k)
+        if k == 300:
+            x = 1e300
+        if k == 400:
+            y = 50.0                        # in the basin's bound but a 48 m jump
+        if 600 <= k < 610:
+            x = x + (40.0 if k % 2 else -30.0)     # more outliers of tens of metres
+        e = est.step(t, (x, y, psi))
+        if e.accepted or e.reason == "jump":
+            outs.append((e.eta_ned, e.nu_body))
+        if k == 300:
+            assert not e.accepted and "outside the basin" in e.reason
+    assert est.counters.refused_implausible == 1
+    arr = np.array([(*a, *b) for a, b in outs])
+    assert np.all(np.isfinite(arr))
+    assert np.all(np.abs(arr[:, 0] - 1.0) < 0.01) and np.all(np.abs(arr[:, 1] - 2.0) < 0.01)
+    assert math.isfinite(est.var_ema) and not est.var_failed
+    assert est.counters.jumps_accepted == 0
+
+
+def test_observer_force_beyond_the_bound_is_clamped_and_non_finite_refused():
+    est, pose = steady("observer")
+    est.set_applied_force((1e6, 0.0, 0.0))
+    est.set_applied_force((float("nan"), 0.0, 0.0))
+    assert est.counters.force_clamped == 1 and est.counters.refused_force == 1
+    assert est.tau_body == (est.config.max_force[0], 0.0, 0.0)
+    for k in range(300):
+        e = est.step(k * 0.01, pose(k))
+    assert all(math.isfinite(v) for v in (*e.eta_ned, *e.nu_body))
