@@ -78,15 +78,10 @@ class _Sink:
         return self.pos
 
     def flush(self):
-        view = memoryview(self.buf)
-        done = 0
-        try:
-            while done < len(view):
-                done += _os_write(self.fd, view[done:])
-        finally:
-            view.release()
-            del self.buf[:done]
-            self.durable += done
+        while self.buf:
+            n = _os_write(self.fd, self.buf)
+            del self.buf[:n]
+            self.durable += n
 
     def close(self, drop: bool = False):
         if self.fd is None:

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from csad_common.bag import BagWriter, qos_dict
+from csad_common.bag import BagError, BagWriter, qos_dict
 from csad_common.msgtypes import message_class
 from csad_common.qos import LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
@@ -40,6 +40,7 @@ class Recorder(Node):
         self.subs = {}
         self.failed = {}
         self.received = 0
+        self.fatal: str | None = None        # the bag could not be written (disk full): stop
         # progress for the lockstep plant: the newest /clock recorded, so that a plant can wait
         # for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
         from rosgraph_msgs.msg import Clock
@@ -54,7 +55,7 @@ class Recorder(Node):
         steady = Clock_(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self._discover, clock=steady)
         self.create_timer(0.05, self._progress, clock=steady)
-        self.create_timer(0.25, self.bag.flush, clock=steady)
+        self.create_timer(0.25, self._flush, clock=steady)
         self.get_logger().info(f"recording to {out_dir}")
 
     def _qos_for(self, topic):
@@ -75,7 +76,15 @@ class Recorder(Node):
                          else DurabilityPolicy.VOLATILE)
         return qos, offered
 
+    def _flush(self):
+        try:
+            self.bag.flush()
+        except BagError as exc:
+            self.fatal = self.fatal or str(exc)
+
     def _discover(self):
+        if self.fatal:
+            return
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subs or topic in SKIP or topic in self.failed:
                 continue
@@ -86,6 +95,9 @@ class Recorder(Node):
                 cls = message_class(type_name)
                 qos, offered = self._qos_for(topic)
                 self.bag.add_topic(topic, type_name, offered)
+            except BagError as exc:
+                self.fatal = self.fatal or str(exc)
+                return
             except Exception as exc:  # noqa: BLE001 - a type we cannot load is reported, skipped
                 self.failed[topic] = str(exc)
                 self._announce_topics()
@@ -100,8 +112,14 @@ class Recorder(Node):
                                                                           self.failed)))
 
     def _on_msg(self, topic, data: bytes):
+        if self.fatal:
+            return
         now = self.get_clock().now().nanoseconds
-        self.bag.write(topic, now, data)
+        try:
+            self.bag.write(topic, now, data)
+        except BagError as exc:
+            self.fatal = self.fatal or str(exc)
+            return
         self.received += 1
         if topic == "/clock":
             self.last_clock = data
@@ -114,7 +132,13 @@ class Recorder(Node):
             self.pub_progress.publish(deserialize_message(self.last_clock, self._clock_cls))
 
     def close(self):
-        self.bag.close()
+        if self.fatal:
+            return
+        try:
+            self.bag.close()
+        except BagError as exc:
+            self.fatal = str(exc)
+            return
         self.get_logger().info(f"bag closed: {self.bag.count} messages on "
                                f"{len(self.bag.topics)} topics")
 
@@ -146,13 +170,16 @@ def main(argv=None):
         node = Recorder(out, topics=args.topics, split_s=args.split_s or None)
         ex = make_executor()
         ex.add_node(node)
-        while not stop["flag"] and rclpy.ok():
+        while not stop["flag"] and rclpy.ok() and node.fatal is None:
             ex.spin_once(timeout_sec=0.05)
+    except BagError as exc:                   # e.g. no space for the bag at all
+        print(f"[recorder] {exc}", file=sys.stderr)
+        return 1
     except Exception as exc:  # noqa: BLE001
         print(f"[recorder] fatal: {exc}", file=sys.stderr)
         return 1
     finally:
-        if node is not None:
+        if node is not None and node.fatal is None:
             t0 = time.monotonic()
             # drain: take what is still queued (up to 1.5 s, until 0.3 s pass without data)
             last, seen = time.monotonic(), node.received
@@ -162,11 +189,16 @@ def main(argv=None):
                 if node.received != seen:
                     last, seen = time.monotonic(), node.received
             node.close()
+            if node.fatal is None:
+                print(f"[recorder] closed {out} in {time.monotonic() - t0:.2f} s",
+                      file=sys.stderr)
+        if node is not None and node.fatal is not None:
+            print(f"[recorder] {node.fatal}", file=sys.stderr)
+        if node is not None:
             node.destroy_node()
-            print(f"[recorder] closed {out} in {time.monotonic() - t0:.2f} s", file=sys.stderr)
         if rclpy.ok():
             rclpy.try_shutdown()
-    return 0
+    return 1 if node is not None and node.fatal else 0
 
 
 if __name__ == "__main__":
