@@ -1,0 +1,140 @@
+"""The shipped Foxglove layout (config/foxglove/csad_dp.json): valid JSON in the app's layout
+format, every panel it names laid out, and every topic its panels name present in a default
+run's bag (a short run of the graph with the recorder, lab2 with L1 and MRS), with the message
+fields its plots name present in the topic's type."""
+import json
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+
+from csad_bringup.graph import build_graph, run_lockstep
+from csad_common.spin import make_executor
+from csad_metrics import live_core as core
+from csad_metrics.live import LAYOUT, interface_class
+
+ROOT = Path(__file__).resolve().parents[2]
+PATH = ROOT / LAYOUT
+SCRIPT_PREFIX = "/studio_script/"
+
+
+def _layout():
+    return json.loads(PATH.read_text())
+
+
+def _panel_ids(node):
+    if isinstance(node, str):
+        return [node]
+    return _panel_ids(node["first"]) + _panel_ids(node["second"])
+
+
+def _split_path(path):
+    """'/csad/metrics.data[0]' -> ('/csad/metrics', ['data[0]'])."""
+    dot = path.index(".")
+    return path[:dot], path[dot + 1:].split(".")
+
+
+def _named(doc):
+    """{topic: [field paths]} named by the panels, and the user scripts' {output: source}."""
+    named: dict[str, list] = {}
+    for pid, cfg in doc["configById"].items():
+        kind = pid.split("!")[0]
+        if kind == "3D":
+            for t in cfg["topics"]:
+                named.setdefault(t, [])
+        elif kind == "Plot":
+            for s in cfg["paths"]:
+                topic, fields = _split_path(s["value"])
+                named.setdefault(topic, []).append(fields)
+        elif kind == "DiagnosticSummary":
+            named.setdefault(cfg["topicToRender"], [])
+    scripts = {}
+    for node in doc["userNodes"].values():
+        src = node["sourceCode"]
+        out = re.search(r'export const output = "([^"]+)"', src).group(1)
+        inputs = re.findall(r'"([^"]+)"', re.search(r"export const inputs = \[([^\]]*)\]",
+                                                   src).group(1))
+        scripts[out] = src
+        for t in inputs:
+            named.setdefault(t, [])
+    return named, scripts
+
+
+def _field_type_ok(type_name, fields):
+    """Walk ``fields`` (with [i] indexes) through the message type; True at a number."""
+    cls = interface_class(type_name)
+    for i, f in enumerate(fields):
+        name = f.split("[")[0]
+        types = cls.get_fields_and_field_types()
+        if name not in types:
+            return False
+        t = types[name]
+        if "[" in f:
+            m = re.match(r"sequence<(.+?)(?:, \d+)?>$", t) or re.match(r"(.+?)\[\d*\]$", t)
+            if not m:
+                return False
+            t = m.group(1)
+        if "/" in t:
+            pkg, n = t.split("/")
+            cls = interface_class(f"{pkg}/msg/{n}")
+        else:
+            return i == len(fields) - 1 and t in ("double", "float", "int32", "uint32",
+                                                   "int64", "uint64", "int8", "uint8",
+                                                   "int16", "uint16", "boolean")
+    return False
+
+
+def test_layout_is_the_apps_format_and_lays_out_every_panel():
+    doc = _layout()
+    assert set(doc) >= {"configById", "layout", "globalVariables", "userNodes"}
+    ids = _panel_ids(doc["layout"])
+    assert sorted(ids) == sorted(doc["configById"]) and len(set(ids)) == len(ids)
+    kinds = [i.split("!")[0] for i in ids]
+    for want in ("3D", "Plot", "DiagnosticSummary", "Parameters", "CallService"):
+        assert want in kinds, want
+    assert kinds.count("Plot") >= 3
+    services = {c["serviceName"] for i, c in doc["configById"].items()
+                if i.startswith("CallService!")}
+    assert services == {"/csad/guidance/start", "/csad/guidance/stop", "/csad/guidance/reset"}
+    # the 3D panel draws in map_ned, with the bridge's scene (outline, path, target, reference)
+    three = doc["configById"]["3D!csad_map"]
+    assert three["followTf"] == "map_ned" and core.SCENE_TOPIC in three["topics"]
+
+
+@pytest.mark.ros
+def test_every_topic_the_layout_names_is_in_a_default_runs_bag(ros, tmp_path):
+    from csad_metrics.record import Recorder
+    nodes = build_graph("lab2", overrides={"controller": {"law": "l1", "handling": "mrs"}})
+    nodes["recorder"] = Recorder(tmp_path / "bag")
+    ex = make_executor()
+    assert run_lockstep(nodes, ex, max_wall_s=120, until=lambda: nodes["plant"].plant.t > 3.0)
+    nodes["recorder"].close()
+    for n in nodes.values():
+        ex.remove_node(n)
+        n.destroy_node()
+    meta = yaml.safe_load((tmp_path / "bag" / "metadata.yaml").read_text())
+    info = meta["rosbag2_bagfile_information"]
+    bag = {t["topic_metadata"]["name"]: t["topic_metadata"]["type"]
+           for t in info["topics_with_message_count"]}
+    assert "/csad/state/estimate" in bag and len(bag) >= 10
+
+    # the field check can fail
+    assert _field_type_ok("geometry_msgs/msg/WrenchStamped", ["wrench", "force", "x"])
+    assert not _field_type_ok("geometry_msgs/msg/WrenchStamped", ["wrench", "force", "w"])
+    assert not _field_type_ok("geometry_msgs/msg/WrenchStamped", ["wrench", "force"])
+    assert _field_type_ok("std_msgs/msg/Float64MultiArray", ["data[3]"])
+    named, scripts = _named(_layout())
+    for want in ("/csad/state/estimate", "/csad/guidance/target", "/csad/control/tau",
+                 "/csad/control/tau_desired", "/csad/metrics", "/diagnostics"):
+        assert want in named, f"the layout shows nothing of {want}"
+    for topic, paths in named.items():
+        if topic in core.BRIDGE_TOPICS:
+            continue                                   # the bridge's own scene
+        if topic in scripts:                           # a user script's output fields
+            for fields in paths:
+                assert re.search(rf"\b{fields[0]}: number", scripts[topic]), (topic, fields)
+            continue
+        assert topic in bag, f"{topic} is not in a default run's bag"
+        for fields in paths:
+            assert _field_type_ok(bag[topic], fields), f"{topic}.{'.'.join(fields)}"
