@@ -26,6 +26,7 @@ both rates).
 """
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -58,6 +59,10 @@ class EstimatorNodeConfig:
     max_age_s: float = param(0.5, "real-time mode: a pose older than this on arrival (on the "
                              "node's clock) is dropped and counted as overload (s)",
                              lo=0.001, hi=3600.0)
+
+
+def msg_ns(msg) -> int:
+    return stamp_to_ns(msg.header.stamp)
 
 
 def variances(est):
@@ -93,6 +98,10 @@ class EstimatorNode(Node):
         self.published = 0
         self.last_t: float | None = None
         self._warned_rate = ""
+        self._tau_gated = self.sim and self.params.config.kind == "observer"
+        self._taus: OrderedDict = OrderedDict()      # stamp (ns) -> force, lockstep observer
+        self._pending: PoseStamped | None = None
+        self._last_pub_ns: int | None = None
         sim = self.sim
         period = min(self.params.config.silence_s / 2.0, 0.1)
         self.watchdog = None
@@ -108,9 +117,36 @@ class EstimatorNode(Node):
     def _on_change(self, new, old):
         # a new configuration starts a new estimator (the old state is not valid under it)
         self.core = make_estimator(new)
+        self._tau_gated = self.sim and new.kind == "observer"
 
+    # ------------------------------------------------------------------ the observer's force
+    # One input rule, here and in the twin: a pose is estimated with the force that answers the
+    # last estimate published (the controller stamps its force with the estimate's stamp; it
+    # is what the thrusters applied since). In lockstep a pose whose force has not arrived yet
+    # waits for it (DDS does not order the samples of two writers); a newer pose, or the force
+    # of a later stamp, releases it with the force known then. In real time the latest force is
+    # used: the stream does not wait.
     def _on_tau(self, msg):
-        self.core.set_applied_force(wrench_to_tau(msg))     # refuses non-finite, clamps
+        tau = wrench_to_tau(msg)
+        if not self._tau_gated:
+            self.core.set_applied_force(tau)     # refuses non-finite, clamps
+            return
+        ns = stamp_to_ns(msg.header.stamp)
+        self._taus[ns] = tau
+        while len(self._taus) > 64:
+            self._taus.popitem(last=False)
+        if self._pending is not None and ns >= (self._last_pub_ns or 0):
+            self._release()
+
+    def _release(self):
+        msg, self._pending = self._pending, None
+        tau = self._taus.get(self._last_pub_ns)
+        if tau is None and self._taus:
+            older = [k for k in self._taus if k <= msg_ns(msg)]
+            tau = self._taus[max(older)] if older else None
+        if tau is not None:
+            self.core.set_applied_force(tau)
+        self._estimate_pose(msg)
 
     def _on_pose(self, msg: PoseStamped):
         if msg.header.frame_id not in (WORLD, ""):
@@ -127,6 +163,20 @@ class EstimatorNode(Node):
         if verdict == OLD:
             self.dropped_old += 1
             return
+        if self._tau_gated:
+            if self._pending is not None:
+                self._release()
+            if self._last_pub_ns is not None and self._last_pub_ns not in self._taus:
+                self._pending = msg                 # waits for the force of the last estimate
+                return
+            tau = self._taus.get(self._last_pub_ns)
+            if tau is not None:
+                self.core.set_applied_force(tau)
+        self._estimate_pose(msg)
+
+    def _estimate_pose(self, msg: PoseStamped):
+        cfg = self.node_params.config
+        ns = msg_ns(msg)
         t = ns * 1e-9
         if self.last_t is not None and t < self.last_t - cfg.clock_jump_s:
             self.get_logger().warning(f"clock jumped back from {self.last_t:.3f} s to {t:.3f} s: "
@@ -143,6 +193,7 @@ class EstimatorNode(Node):
         if not (est.accepted or est.reason == "jump"):
             return
         self.last_t = t
+        self._last_pub_ns = ns
         self._publish(est, msg.header.stamp)
 
     def _publish(self, est, stamp):
