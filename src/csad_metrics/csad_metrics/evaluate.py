@@ -64,6 +64,9 @@ def main(argv=None):
         for leg, lt in s["metrics"]["legs"].items():
             print(f"  leg {int(leg) + 1}: {lt['time_s']:7.2f} s  IAE {lt['iae']:8.4f}  "
                   f"IAEW {lt['iaew']:9.4f}  IADC {lt['iadc']:8.4f}")
+        if run.join.refused_future_total:
+            print(f"  refused {run.join.refused_future_total} messages stamped ahead of the "
+                  f"recorder's clock (last: {run.join.last_refusal})")
     ref = None
     if args.summary:
         ref = json.loads(Path(args.summary).read_text())

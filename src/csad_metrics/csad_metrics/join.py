@@ -3,12 +3,19 @@
 The live node and ``evaluate`` (a recorded bag) both use :class:`MetricsJoin`, so they compute
 the same numbers from the same messages. A sample is complete when the estimate, the target and
 the applied force with its stamp are there (and the truth / governed reference when expected).
+
+Given the clock (``now_ns``: the live node's clock at receipt, or a bag's log time, which is the
+recorder's clock at receipt), a message stamped more than ``max_future_ns`` ahead of it is
+refused and counted (csad_common.stamps, the one stamp policy): taken, it would become the
+latest processed stamp and every true sample after it would be ignored as old.
 """
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, s_to_ns
 
 from .core import LABELS, Metrics
 
@@ -41,6 +48,21 @@ class MetricsJoin:
     leg_switch_ns: list = field(default_factory=list)
     rows: list = field(default_factory=list)
     dropped: int = 0
+    max_future_ns: int = s_to_ns(DEFAULT_MAX_FUTURE_S)
+    refused_future: dict = field(default_factory=dict)     # stream -> stamps refused
+    last_refusal: str = ""
+
+    def _future(self, stream: str, ns: int, now_ns: int | None) -> bool:
+        """True (counted) if ``ns`` is further ahead of the clock ``now_ns`` than allowed."""
+        if now_ns is None or check_stamp(ns, now_ns, max_future_ns=self.max_future_ns) != FUTURE:
+            return False
+        self.refused_future[stream] = self.refused_future.get(stream, 0) + 1
+        self.last_refusal = f"{stream} stamped {(ns - now_ns) * 1e-9:.3f} s ahead of the clock"
+        return True
+
+    @property
+    def refused_future_total(self) -> int:
+        return sum(self.refused_future.values())
 
     def _get(self, ns) -> Sample:
         s = self.pending.get(ns)
@@ -52,34 +74,34 @@ class MetricsJoin:
                 self.dropped += 1
         return s
 
-    def add_estimate(self, ns, eta, nu):
-        if ns <= self.last_ns:
+    def add_estimate(self, ns, eta, nu, now_ns=None):
+        if ns <= self.last_ns or self._future("estimate", ns, now_ns):
             return []
         s = self._get(ns)
         s.eta, s.nu = eta, nu
         return self._flush()
 
-    def add_target(self, ns, eta, leg, done):
-        if ns <= self.last_ns:
+    def add_target(self, ns, eta, leg, done, now_ns=None):
+        if ns <= self.last_ns or self._future("target", ns, now_ns):
             return []
         s = self._get(ns)
         s.target, s.leg, s.done = eta, leg, done
         return self._flush()
 
-    def add_tau(self, ns, tau):
-        if ns <= self.last_ns:
+    def add_tau(self, ns, tau, now_ns=None):
+        if ns <= self.last_ns or self._future("tau", ns, now_ns):
             return []
         self._get(ns).tau = tau
         return self._flush()
 
-    def add_truth(self, ns, eta, nu):
-        if ns <= self.last_ns:
+    def add_truth(self, ns, eta, nu, now_ns=None):
+        if ns <= self.last_ns or self._future("truth", ns, now_ns):
             return []
         self._get(ns).truth = (eta, nu)
         return self._flush()
 
-    def add_reference(self, ns, eta):
-        if ns <= self.last_ns:
+    def add_reference(self, ns, eta, now_ns=None):
+        if ns <= self.last_ns or self._future("reference", ns, now_ns):
             return []
         self._get(ns).reference = eta
         return self._flush()
@@ -138,6 +160,7 @@ class MetricsJoin:
         if self.reference.samples:
             out["metrics_reference"] = self.reference.summary()
         out["unanswered_samples"] = self.dropped
+        out["refused_future_stamps"] = self.refused_future_total
         return out
 
     def write(self, run_dir: str | Path, extra: dict | None = None):

@@ -5,6 +5,9 @@ Subscribes ``state/estimate``, ``guidance/target``, ``control/tau`` and, when en
 publishes ``metrics`` (std_msgs/Float64MultiArray, labels e, iae, iaew, iadc, energy, leg in
 ``layout.dim[0].label``). When the test completes (or ``max_time_s`` passes) it writes
 ``summary.json`` and ``metrics.csv`` into ``run_dir`` and publishes ``metrics/complete``.
+A message stamped further ahead of the node's clock than ``node.max_future_s``
+(csad_common.stamps; in lockstep the clock is the plant's ``/clock``) is refused, counted per
+stream and reported at WARN on ``/diagnostics``.
 """
 from __future__ import annotations
 
@@ -23,6 +26,7 @@ from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
 from csad_model.config import param
 
 from .config import MetricsConfig
@@ -34,6 +38,9 @@ from .join import MetricsJoin
 class MetricsNodeConfig:
     truth: bool = param(False, "also compute the metrics against the true pose (state/truth)")
     reference: bool = param(False, "also against the governed reference (guidance/reference)")
+    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a message stamped further ahead of the "
+                                "node's clock than this is refused and counted (s)",
+                                lo=0.0, hi=60.0)
 
 
 class MetricsNode(Node):
@@ -42,7 +49,9 @@ class MetricsNode(Node):
         self.params = ConfigParameters(self, MetricsConfig)
         self.node_params = ConfigParameters(self, MetricsNodeConfig, prefix="node.")
         npc = self.node_params.config
-        self.join = MetricsJoin(expect_truth=npc.truth, expect_reference=npc.reference)
+        self.join = MetricsJoin(expect_truth=npc.truth, expect_reference=npc.reference,
+                                max_future_ns=s_to_ns(npc.max_future_s))
+        self._warned = 0
         self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
         self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
@@ -95,32 +104,56 @@ class MetricsNode(Node):
             f"{tot['iae']:.2f}, IAEW {tot['iaew']:.2f}, IADC {tot['iadc']:.2f}")
         self.pub_done.publish(Bool(data=True))
 
+    def _now(self) -> int:
+        return self.get_clock().now().nanoseconds
+
+    def _checked(self, processed):
+        n = self.join.refused_future_total
+        if n != self._warned and n in (1, 10, 100, 1000, 10000):
+            self.get_logger().warning(f"refused: {self.join.last_refusal} ({n} so far)")
+        self._warned = n
+        self._after(processed)
+
     def _on_est(self, m):
         eta, nu, _ = odom_to_state(m)
-        self._after(self.join.add_estimate(stamp_to_ns(m.header.stamp), eta, nu))
+        self._checked(self.join.add_estimate(stamp_to_ns(m.header.stamp), eta, nu,
+                                             now_ns=self._now()))
 
     def _on_tgt(self, m):
         eta, _d, _dd, leg, done = target_from_msg(m)
-        self._after(self.join.add_target(stamp_to_ns(m.header.stamp), eta, leg, done))
+        self._checked(self.join.add_target(stamp_to_ns(m.header.stamp), eta, leg, done,
+                                           now_ns=self._now()))
 
     def _on_tau(self, m):
-        self._after(self.join.add_tau(stamp_to_ns(m.header.stamp), wrench_to_tau(m)))
+        self._checked(self.join.add_tau(stamp_to_ns(m.header.stamp), wrench_to_tau(m),
+                                        now_ns=self._now()))
 
     def _on_truth(self, m):
         eta, nu, _ = odom_to_state(m)
-        self._after(self.join.add_truth(stamp_to_ns(m.header.stamp), eta, nu))
+        self._checked(self.join.add_truth(stamp_to_ns(m.header.stamp), eta, nu,
+                                          now_ns=self._now()))
 
     def _on_ref(self, m):
         eta, _d, _dd, _l, _done = target_from_msg(m)
-        self._after(self.join.add_reference(stamp_to_ns(m.header.stamp), eta))
+        self._checked(self.join.add_reference(stamp_to_ns(m.header.stamp), eta,
+                                              now_ns=self._now()))
 
     def _diagnostics(self):
         t = self.join.target.total
-        vals = {"samples": self.join.target.samples, "leg": self.join.leg, "iae": t.iae,
-                "iaew": t.iaew, "iadc": t.iadc, "unanswered": self.join.dropped,
-                "complete": self.finished}
+        j = self.join
+        vals = {"samples": j.target.samples, "leg": j.leg, "iae": t.iae,
+                "iaew": t.iaew, "iadc": t.iadc, "unanswered": j.dropped,
+                "refused_future": j.refused_future_total, "complete": self.finished}
+        for stream, n in sorted(j.refused_future.items()):
+            vals[f"refused_future_{stream}"] = n
+        text = "complete" if self.finished else "recording"
+        level = dg.OK
+        if j.refused_future_total:
+            level = dg.WARN
+            text += (f"; {j.refused_future_total} messages stamped ahead of the clock refused: "
+                     f"{j.last_refusal}")
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
-            "csad/metrics", dg.OK, "complete" if self.finished else "recording", vals)))
+            "csad/metrics", level, text, vals)))
 
 
 def main(argv=None):

@@ -49,7 +49,10 @@ def find_bag(path: Path) -> Path:
 
 
 def load_run(path, *, namespace: str | None = None) -> RunLog:
-    """Read a bag (or a run directory holding ``bag/`` and ``summary.json``)."""
+    """Read a bag (or a run directory holding ``bag/`` and ``summary.json``).
+
+    The join gets each message's log time (the recorder's clock at receipt) as its clock, so
+    a message stamped ahead of it is refused as the live metrics node refused it."""
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from nav_msgs.msg import Odometry
     from trajectory_msgs.msg import MultiDOFJointTrajectory
@@ -97,23 +100,23 @@ def load_run(path, *, namespace: str | None = None) -> RunLog:
             acc[key][0].append(ns)
             acc[key][1].append((*eta, *nu))
             if key == "estimate":
-                join.add_estimate(ns, eta, nu)
+                join.add_estimate(ns, eta, nu, now_ns=m.t_ns)
             else:
-                join.add_truth(ns, eta, nu)
+                join.add_truth(ns, eta, nu, now_ns=m.t_ns)
         elif key in ("target", "reference"):
             eta, _d, _dd, leg, done = target_from_msg(msg)
             acc[key][0].append(ns)
             acc[key][1].append((*eta, leg))
             if key == "target":
-                join.add_target(ns, eta, leg, done)
+                join.add_target(ns, eta, leg, done, now_ns=m.t_ns)
             else:
-                join.add_reference(ns, eta)
+                join.add_reference(ns, eta, now_ns=m.t_ns)
         elif key in ("tau", "tau_desired"):
             tau = wrench_to_tau(msg)
             acc[key][0].append(ns)
             acc[key][1].append(tau)
             if key == "tau":
-                join.add_tau(ns, tau)
+                join.add_tau(ns, tau, now_ns=m.t_ns)
         elif key == "pose":
             acc[key][0].append(ns)
             acc[key][1].append(pose_to_eta(msg.pose))
