@@ -122,3 +122,33 @@ def test_observer_force_beyond_the_bound_is_clamped_and_non_finite_refused():
     for k in range(300):
         e = est.step(k * 0.01, pose(k))
     assert all(math.isfinite(v) for v in (*e.eta_ned, *e.nu_body))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_bad_samples_are_answered_dead_reckoned_and_leave_no_gap(kind):
+    """A second of mixed bad samples (NaN, zero quaternion, 1e300, tilted) at valid stamps:
+    every stamp is answered (no gap), flagged dead reckoning once longer than silence_s, and
+    10 s later the estimate is within 3 mm / 3 mrad of the pose."""
+    est, pose = steady(kind)
+    answered, modes = [], set()
+    bad = [(float("nan"), 0.0, 0.0, 0.0, 0.0, 1.0), (1.0, 2.0, 0.0, 0.0, 0.0, 0.0),
+           (1e300, 2.0, 0.0, 0.0, 0.0, 1.0), (1.0, 2.0, 0.7, 0.0, 0.0, 0.7)]
+    for k in range(2600):
+        t = k * 0.01
+        x, y, psi = pose(k)
+        if 500 <= k < 600:
+            e = est.step_pose(t, *bad[k % 4])
+            assert not e.accepted
+            modes.add(e.mode)
+        else:
+            e = est.step_pose(t, x, y, *yaw_to_quat(psi))
+        if e.answered:
+            assert e.t_s == pytest.approx(t)
+            answered.append(t)
+    assert np.max(np.diff(answered)) < 0.011               # every sample answered
+    assert "dead_reckoning" in modes
+    x, y, psi = pose(2599)
+    assert abs(e.eta_ned[0] - x) < 3e-3 and abs(e.eta_ned[1] - y) < 3e-3
+    assert abs(ssa(e.eta_ned[2] - psi)) < 3e-3
+    c = est.counters
+    assert c.refused_nonfinite == 25 and c.refused_quaternion == 50 and c.refused_implausible == 25

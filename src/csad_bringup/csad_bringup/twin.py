@@ -33,7 +33,7 @@ LOG_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "x_hat", "y_hat", "psi_hat",
                "v_hat", "r_hat", "x_t", "y_t", "psi_t", "x_ref", "y_ref", "psi_ref",
                "tau_x", "tau_y", "tau_n", "taud_x", "taud_y", "taud_n", "leg", "e", "mode")
 MODE_CODES = {"normal": 0, "frozen": 1, "dead_reckoning": 2, "recovering": 3, "lost": 4,
-              "init": 5, "measured": 6, "truth": 7}
+              "init": 5, "measured": 6, "truth": 7, "learning": 8}
 
 
 @dataclass
@@ -130,7 +130,7 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                 # In lockstep the watchdog is off: a drop-out answers nothing, the thrust is held
                 # and the estimator dead-reckons across the gap when the stream resumes.
                 r = est.step(t, _rt(meas.eta_ned))
-                if r.accepted or r.reason == "jump":
+                if r.answered:      # accepted, or refused for its content (dead-reckoned)
                     e_out = (_rt(r.eta_ned), r.nu_body, r.mode)
         # 3-4: estimate -> target -> force
         if e_out is not None:

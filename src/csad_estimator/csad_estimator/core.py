@@ -67,6 +67,9 @@ class Estimate:
     accepted: bool = True     # the input sample was used
     reason: str = ""          # why it was refused, when it was
     dead_reckoning_s: float = 0.0
+    answered: bool = True     # the estimate is for this sample's stamp: publish it (a sample
+    #                           refused for its content is answered dead-reckoned; one refused
+    #                           for its stamp is not answered)
 
     @property
     def lost(self) -> bool:
@@ -190,12 +193,12 @@ class PoseEstimator:
         c, cfg = self.counters, self.config
         if not all(math.isfinite(v) for v in (t_s, x, y, qx, qy, qz, qw)):
             c.refused_nonfinite += 1
-            return self._refused(t_s, "non-finite")
+            return self._refused_content(t_s, "non-finite")
         n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
         lo, hi = cfg.quaternion_norm_range
         if not lo <= n <= hi:
             c.refused_quaternion += 1
-            return self._refused(t_s, f"quaternion norm {n:.3g} outside [{lo:g}, {hi:g}]")
+            return self._refused_content(t_s, f"quaternion norm {n:.3g} outside [{lo:g}, {hi:g}]")
         if abs(n - 1.0) > 1e-6:
             if abs(n - 1.0) > 1e-3:
                 c.quaternion_normalised += 1
@@ -203,7 +206,7 @@ class PoseEstimator:
         tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
         if tilt > cfg.max_tilt_rad:
             c.refused_quaternion += 1
-            return self._refused(t_s, f"quaternion tilted {math.degrees(tilt):.1f} deg "
+            return self._refused_content(t_s, f"quaternion tilted {math.degrees(tilt):.1f} deg "
                                  f"(limit {math.degrees(cfg.max_tilt_rad):.1f})")
         return self.step(t_s, (x, y, quat_to_yaw(qx, qy, qz, qw)))
 
@@ -217,11 +220,11 @@ class PoseEstimator:
         eta_ned = (float(eta_ned[0]), float(eta_ned[1]), float(eta_ned[2]))
         if not math.isfinite(eta_ned[0] + eta_ned[1] + eta_ned[2] + t_s):
             c.refused_nonfinite += 1
-            return self._refused(t_s, "non-finite")
+            return self._refused_content(t_s, "non-finite")
         lim = cfg.max_position_m
         if not (abs(eta_ned[0]) <= lim and abs(eta_ned[1]) <= lim):
             c.refused_implausible += 1
-            return self._refused(t_s, f"position outside the basin (|x|, |y| > {lim:g} m)")
+            return self._refused_content(t_s, f"position outside the basin (|x|, |y| > {lim:g} m)")
         if self.t_last is not None:
             if t_s == self.t_last:
                 c.refused_duplicate_stamp += 1
@@ -389,11 +392,29 @@ class PoseEstimator:
         self.t_state = t_s
 
     def _refused(self, t_s, reason):
+        """A sample refused for its stamp: not answered (the state's estimate, unchanged)."""
         if self.t_state is None:
-            return Estimate(t_s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), INIT, False, reason)
-        return self._estimate(self.t_state, accepted=False, reason=reason)
+            return Estimate(t_s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), INIT, False, reason,
+                            answered=False)
+        return self._estimate(self.t_state, accepted=False, reason=reason, answered=False)
 
-    def _estimate(self, t_s, accepted=True, reason=""):
+    def _refused_content(self, t_s, reason):
+        """A sample refused for its content (non-finite, outside the basin, a bad quaternion)
+        with a valid new stamp: answered with the dead-reckoned estimate at its stamp, so that
+        bad samples leave no gap in the estimates; when they last longer than silence_s the
+        estimate is flagged dead reckoning (and lost after dead_reckoning_limit_s)."""
+        if (self.mode == INIT or self.t_state is None or not math.isfinite(t_s)
+                or (self.t_last is not None and t_s <= self.t_last) or t_s < self.t_state):
+            return self._refused(t_s, reason)
+        if t_s - self.t_last > self.config.silence_s and self.mode not in (
+                DEAD_RECKONING, LOST, FROZEN):
+            self.counters.silences += 1
+            self.mode = DEAD_RECKONING
+            self.dr_since = self.t_state
+        self._dead_reckon_to(t_s, count=self.mode in (DEAD_RECKONING, LOST, FROZEN))
+        return self._estimate(t_s, accepted=False, reason=reason)
+
+    def _estimate(self, t_s, accepted=True, reason="", answered=True):
         e = self.eta_hat_u
         dr = 0.0 if self.dr_since is None else max(0.0, t_s - self.dr_since)
         nu = tuple(self.nu_hat)
@@ -430,13 +451,13 @@ class PoseEstimator:
             self.counters.state_resets += 1
             self.reset()
             return Estimate(t_s, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), INIT, False,
-                            "state not plausible: estimator reset")
+                            "state not plausible: estimator reset", answered=False)
         if self._t_out is None or t_s >= self._t_out:
             self._nu_out, self._t_out = nu, t_s
         mode = self.mode
         if self.capture_hz is None and mode in (NORMAL, RECOVERING):
             mode = LEARNING
-        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, mode, accepted, reason, dr)
+        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, mode, accepted, reason, dr, answered)
 
     def diagnostics(self) -> dict:
         d = self.counters.as_dict()

@@ -190,7 +190,7 @@ class EstimatorNode(Node):
             self._warned_rate = self.core.rate_warning
             if self._warned_rate:
                 self.get_logger().warning(self._warned_rate)
-        if not (est.accepted or est.reason == "jump"):
+        if not est.answered:
             return
         self.last_t = t
         self._last_pub_ns = ns

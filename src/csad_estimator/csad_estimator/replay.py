@@ -166,7 +166,7 @@ def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
             known_after = t - t_first
         if writer:
             writer.write(m.topic, m.t_ns, m.data)
-        if not (est.accepted or est.reason == "jump"):
+        if not est.answered:
             continue
         res.estimates.append((t, est.eta_ned, est.nu_body, est.mode))
         if writer:
