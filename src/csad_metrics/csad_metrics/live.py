@@ -47,7 +47,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
-from csad_common.spin import make_executor
+from csad_common.spin import make_executor, set_parent_death_signal, watch_parent
 
 from . import live_core as core
 from .plot import SHIP_B, SHIP_L
@@ -538,6 +538,9 @@ def main(argv=None):
         stop["flag"] = True
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    # the bridge ends with the run that started it (scripts/run_4corner.sh --live)
+    set_parent_death_signal()
+    watch_parent()
     node = None
     ex = None
     code = 0
