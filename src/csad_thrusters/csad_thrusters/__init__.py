@@ -1,0 +1,1 @@
+"""CSAD's six azimuth thrusters: configuration, allocation, thruster dynamics, the allocator node."""

@@ -1,0 +1,214 @@
+"""The six thrusters as a plant (pure: time passed in, no clock, no rclpy).
+
+Per thruster i, every step of dt_s:
+
+- propeller speed n_i (rev/s) follows the speed of the commanded thrust,
+  n_cmd = sign(T) sqrt(|T| / (K_T rho D^4)) with T clipped to [thrust_min, thrust_max], at
+  most ``n_dot_max`` rev/s^2 (cRIO ``nd_slew``);
+- the azimuth follows the commanded angle the short way round at most ``alpha_dot_max``
+  rad/s (``rotatable``), or stays at the fixed angle (``fixed``, as the basin ran);
+- open-water thrust T_i = K_T rho D^4 n_i |n_i| (eq. 12.220 of Fossen 2011; the cRIO's K_T,
+  forward = reverse), effective thrust = loss factor * T_i (``LossConfig``: forward / reverse
+  factor; times ``interaction_factor`` while the jet points into another thruster's ABS
+  sector);
+- shaft power P_i = 2 pi n_i Q_i, Q_i = K_Q rho D^5 n_i |n_i|;
+- failures (``FailureConfig``): ``lost`` (zero thrust, the propeller stops), ``stuck`` (the
+  azimuth stays where it is), ``reduced`` (thrust times a factor), ``ignore`` (the thruster
+  keeps the last command it took before the failure); scripted, or seeded at random like the
+  plant's mocap faults (one generator from the seed; switching failures on changes nothing
+  else);
+
+and the generalized force is tau = B(alpha) f_eff (``allocation.b_matrix``, eq. (1)).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from csad_model import ssa
+
+from .allocation import forbidden_sectors, in_sector
+from .config import FAILURE_CODES, N_THRUSTERS, ThrusterModelConfig
+
+KINDS = ("lost", "stuck", "reduced", "ignore")
+
+
+@dataclass
+class Failure:
+    kind: str
+    thruster: int          # 0-based
+    start_s: float
+    duration_s: float      # 0: for good
+    size: float = 0.0
+    scripted: bool = True
+
+    def active(self, t_s: float) -> bool:
+        return self.start_s <= t_s and (self.duration_s <= 0.0 or
+                                        t_s < self.start_s + self.duration_s)
+
+    def as_dict(self):
+        return {"type": self.kind, "thruster": self.thruster + 1, "start_s": self.start_s,
+                "duration_s": self.duration_s, "size": self.size, "scripted": self.scripted}
+
+
+@dataclass
+class ThrusterOutput:
+    """The thrusters after one step: ``tau_body`` [X, Y, N]; per thruster the effective
+    thrust (N), propeller speed (rev/s), azimuth (rad), shaft power (W); failures active now
+    and those that started or ended in this step."""
+
+    tau_body: tuple
+    thrust_n: tuple
+    n_rps: tuple
+    alpha_rad: tuple
+    power_w: tuple
+    active: tuple = ()
+    started: list = field(default_factory=list)
+    ended: list = field(default_factory=list)
+
+
+def command_from_wrench(force_x: float, force_y: float, delta_rad: float,
+                        rotatable: bool) -> tuple[float, float]:
+    """(thrust N, azimuth rad) from one thruster's Wrench force (thruster mount frame, axes of
+    base_link_frd): rotatable, the angle atan2(y, x) and the magnitude (the lab's azimuth
+    driver); fixed, the signed component along the fixed angle delta."""
+    if rotatable:
+        mag = math.hypot(force_x, force_y)
+        return mag, (math.atan2(force_y, force_x) if mag > 0.0 else delta_rad)
+    return force_x * math.cos(delta_rad) + force_y * math.sin(delta_rad), delta_rad
+
+
+class ThrusterModel:
+    """The six azimuths with their dynamics, losses and failures (module docstring)."""
+
+    def __init__(self, config: ThrusterModelConfig):
+        self.config = config
+        th = config.thrusters
+        self.geo, self.prop, self.loss = th.geometry, th.propeller, th.loss
+        p = self.prop
+        self._c_t = [p.k_t[i] * p.rho_kg_m3 * p.diameter_m ** 4 for i in range(N_THRUSTERS)]
+        self._c_p = [2.0 * math.pi * p.k_q[i] * p.rho_kg_m3 * p.diameter_m ** 5
+                     for i in range(N_THRUSTERS)]
+        self.sectors = forbidden_sectors(th)
+        self.rotatable = config.azimuth == "rotatable"
+        self.scripted = []
+        s = config.failures.scripted
+        for k in range(0, len(s), 5):
+            self.scripted.append(Failure(FAILURE_CODES[int(s[k])], int(s[k + 1]) - 1,
+                                         float(s[k + 2]), float(s[k + 3]), float(s[k + 4])))
+        self.reset()
+
+    def reset(self):
+        self.t_s = 0.0
+        self.n = [0.0] * N_THRUSTERS
+        self.alpha = list(self.geo.delta_rad)
+        self.cmd_thrust = [0.0] * N_THRUSTERS
+        self.cmd_alpha = list(self.geo.delta_rad)
+        self._held: dict[int, tuple] = {}
+        self.failures: list[Failure] = [Failure(f.kind, f.thruster, f.start_s, f.duration_s,
+                                                f.size) for f in self.scripted]
+        self._active_prev: set = set()
+        self.rng = np.random.default_rng(self.config.seed)
+        self.commands = 0
+
+    # ---------------------------------------------------------------- input
+    def command(self, thrust_n, alpha_rad=None):
+        """New commands (held until the next): open-water thrust per thruster (N, signed) and,
+        for rotatable azimuths, the angles (rad). Non-finite values are refused."""
+        t = [float(x) for x in thrust_n]
+        if len(t) != N_THRUSTERS or not all(math.isfinite(x) for x in t):
+            raise ValueError(f"thrust command {t} refused: expected {N_THRUSTERS} finite values")
+        if alpha_rad is not None:
+            a = [float(x) for x in alpha_rad]
+            if len(a) != N_THRUSTERS or not all(math.isfinite(x) for x in a):
+                raise ValueError(f"azimuth command {a} refused: expected {N_THRUSTERS} finite "
+                                 "angles")
+            self.cmd_alpha = a
+        self.cmd_thrust = t
+        self.commands += 1
+
+    # ---------------------------------------------------------------- failures
+    def _random_failures(self, dt_s: float):
+        fc = self.config.failures
+        p = fc.rate_per_s * dt_s
+        if p <= 0.0:
+            return
+        u = self.rng.random(N_THRUSTERS)
+        for i in np.flatnonzero(u < p):
+            kind = KINDS[int(self.rng.integers(len(KINDS)))]
+            dur = fc.min_s + (fc.max_s - fc.min_s) * float(self.rng.random())
+            self.failures.append(Failure(kind, int(i), self.t_s, dur, fc.reduced_factor,
+                                         scripted=False))
+
+    def active_failures(self, t_s: float | None = None) -> list[Failure]:
+        t = self.t_s if t_s is None else t_s
+        return [f for f in self.failures if f.active(t)]
+
+    # ---------------------------------------------------------------- the step
+    def step(self, dt_s: float) -> ThrusterOutput:
+        """Advance dt_s: failures at the present time, then speeds, azimuths, thrust, tau."""
+        if not dt_s > 0.0:
+            raise ValueError(f"dt_s must be positive, got {dt_s}")
+        self._random_failures(dt_s)
+        active = self.active_failures()
+        now = {(f.kind, f.thruster, f.start_s) for f in active}
+        started = [f for f in active if (f.kind, f.thruster, f.start_s) not in self._active_prev]
+        ended = [f for f in self.failures if (f.kind, f.thruster, f.start_s) in
+                 self._active_prev and (f.kind, f.thruster, f.start_s) not in now]
+        self._active_prev = now
+        lost, stuck, ignore = set(), set(), set()
+        factor = [1.0] * N_THRUSTERS
+        for f in active:
+            if f.kind == "lost":
+                lost.add(f.thruster)
+            elif f.kind == "stuck":
+                stuck.add(f.thruster)
+            elif f.kind == "reduced":
+                factor[f.thruster] *= f.size
+            else:
+                ignore.add(f.thruster)
+        for i in list(self._held):
+            if i not in ignore:
+                del self._held[i]
+        for i in ignore:
+            self._held.setdefault(i, (self.cmd_thrust[i], self.cmd_alpha[i]))
+        p, loss, geo = self.prop, self.loss, self.geo
+        dn = p.n_dot_max_rps2 * dt_s
+        da = p.alpha_dot_max_rad_s * dt_s
+        X = Y = N = 0.0
+        thrust, power = [0.0] * N_THRUSTERS, [0.0] * N_THRUSTERS
+        for i in range(N_THRUSTERS):
+            cmd_t, cmd_a = self._held.get(i, (self.cmd_thrust[i], self.cmd_alpha[i]))
+            if i in lost:
+                n_tgt = 0.0
+            else:
+                cmd_t = min(max(cmd_t, p.thrust_min_n), p.thrust_max_n)
+                n_tgt = math.copysign(math.sqrt(abs(cmd_t) / self._c_t[i]), cmd_t)
+            n = self.n[i]
+            n += min(max(n_tgt - n, -dn), dn)
+            self.n[i] = n
+            if self.rotatable and i not in stuck:
+                a = self.alpha[i]
+                self.alpha[i] = ssa(a + min(max(ssa(cmd_a - a), -da), da))
+            a = self.alpha[i]
+            t_ow = self._c_t[i] * n * abs(n)
+            k = loss.forward_factor if t_ow >= 0.0 else loss.reverse_factor
+            if loss.interaction and t_ow != 0.0:
+                # the jet leaves opposite to the thrust: thrust at a points the jet at a + pi
+                if in_sector(a if t_ow > 0.0 else a + math.pi, self.sectors[i]):
+                    k *= loss.interaction_factor
+            t_eff = 0.0 if i in lost else k * factor[i] * t_ow
+            thrust[i] = t_eff
+            power[i] = self._c_p[i] * abs(n) ** 3
+            c, s = math.cos(a), math.sin(a)
+            X += c * t_eff
+            Y += s * t_eff
+            N += (geo.lx_m[i] * s - geo.ly_m[i] * c) * t_eff
+        self.t_s += dt_s
+        return ThrusterOutput((X, Y, N), tuple(thrust), tuple(self.n), tuple(self.alpha),
+                              tuple(power), tuple(active), started, ended)
+
+
+__all__ = ["Failure", "KINDS", "ThrusterModel", "ThrusterOutput", "command_from_wrench"]
