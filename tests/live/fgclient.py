@@ -16,7 +16,7 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 class FoxgloveClient:
     def __init__(self, port: int, host: str = "127.0.0.1"):
         self.ws = connect(f"ws://{host}:{port}", subprotocols=[SUBPROTOCOL],
-                          max_size=None, open_timeout=10)
+                          max_size=None, open_timeout=10).__enter__()
         self.server_info = None
         self.channels = {}          # topic -> advertised channel (dict)
         self.services = {}          # name -> advertised service (dict)
@@ -122,4 +122,4 @@ class FoxgloveClient:
         return self.service_replies[call]
 
     def close(self):
-        self.ws.close()
+        self.ws.__exit__(None, None, None)

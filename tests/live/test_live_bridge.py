@@ -129,6 +129,16 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         assert "unknown parameter /csad/controller.no_such" in msgs
         assert "/csad/controller.law: expected a string, got 3.0" in msgs
 
+        # a change made elsewhere (not through the app) reaches an app that subscribed
+        client.send(op="subscribeParameterUpdates", parameterNames=["/csad/controller.law"])
+        client.pump(0.2)
+        from rclpy.parameter import Parameter
+        assert nodes["controller"].set_parameters([Parameter("law", value="nplv")])[0].successful
+        client.wait(lambda: any(p.get("name") == "/csad/controller.law" and
+                                p.get("value") == "nplv"
+                                for upd in client.param_updates for p in upd), 10,
+                    "a parameter update for /csad/controller.law")
+
         # services: guidance stop / start through the app
         client.wait(lambda: {f"/csad/guidance/{s}" for s in ("start", "stop", "reset")}
                     <= set(client.services), 20, "guidance services")
