@@ -14,7 +14,7 @@ Per thruster i, every step of dt_s:
 - shaft power P_i = 2 pi n_i Q_i, Q_i = K_Q rho D^5 n_i |n_i|;
 - failures (``FailureConfig``): ``lost`` (zero thrust, the propeller stops), ``stuck`` (the
   azimuth stays where it is), ``reduced`` (thrust times a factor), ``ignore`` (the thruster
-  keeps the last command it took before the failure); scripted, or seeded at random like the
+  keeps the command it acted on in the step before the failure); scripted, or seeded at random like the
   plant's mocap faults (one generator from the seed; switching failures on changes nothing
   else);
 
@@ -107,6 +107,8 @@ class ThrusterModel:
         self.cmd_thrust = [0.0] * N_THRUSTERS
         self.cmd_alpha = list(self.geo.delta_rad)
         self._held: dict[int, tuple] = {}
+        #: the command each thruster acted on in the last step (what an ignoring one keeps)
+        self._taken = [(0.0, a) for a in self.geo.delta_rad]
         self.failures: list[Failure] = [Failure(f.kind, f.thruster, f.start_s, f.duration_s,
                                                 f.size) for f in self.scripted]
         self._active_prev: set = set()
@@ -173,7 +175,7 @@ class ThrusterModel:
             if i not in ignore:
                 del self._held[i]
         for i in ignore:
-            self._held.setdefault(i, (self.cmd_thrust[i], self.cmd_alpha[i]))
+            self._held.setdefault(i, self._taken[i])
         p, loss, geo = self.prop, self.loss, self.geo
         dn = p.n_dot_max_rps2 * dt_s
         da = p.alpha_dot_max_rad_s * dt_s
@@ -181,6 +183,7 @@ class ThrusterModel:
         thrust, power = [0.0] * N_THRUSTERS, [0.0] * N_THRUSTERS
         for i in range(N_THRUSTERS):
             cmd_t, cmd_a = self._held.get(i, (self.cmd_thrust[i], self.cmd_alpha[i]))
+            self._taken[i] = (cmd_t, cmd_a)
             if i in lost:
                 n_tgt = 0.0
             else:
