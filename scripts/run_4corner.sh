@@ -93,13 +93,13 @@ if [ -n "${ROS_DOMAIN_ID:-}" ]; then
   [[ "$ROS_DOMAIN_ID" =~ ^[0-9]+$ ]] && [ "$ROS_DOMAIN_ID" -le 232 ] || die "ROS_DOMAIN_ID '$ROS_DOMAIN_ID': expected 0..232"
   DMAX=$(( ( $(cut -f1 /proc/sys/net/ipv4/ip_local_port_range 2>/dev/null || echo 32768) - 7650 ) / 250 ))
   [ "$ROS_DOMAIN_ID" -le "$DMAX" ] || echo "run_4corner: warning: domain $ROS_DOMAIN_ID uses UDP ports 7400 + 250 x $ROS_DOMAIN_ID and up, in the ephemeral range (domains 0..$DMAX stay below it)" >&2
-  if FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$ROS_DOMAIN_ID"); then :; else
+  if FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$ROS_DOMAIN_ID" 6.0); then :; else
     die "domain $ROS_DOMAIN_ID (ROS_DOMAIN_ID) is in use by another graph: $FOUND; stop it or choose another domain"
   fi
 else
   read -r DLO DHI < <(python "$HELP" domains) || exit 2
   N=$(( DHI - DLO + 1 )); D=$(( DLO + ($$ % N) )); TRIES=0
-  while ! FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$D" 1.0); do
+  while ! FOUND=$("${SHORE_PFX[@]}" python "$HELP" domain-free "$D" 6.0); do
     TRIES=$(( TRIES + 1 ))
     [ "$TRIES" -lt 8 ] || die "no free ROS domain in $DLO..$DHI after $TRIES tries (last: $D: $FOUND); set ROS_DOMAIN_ID"
     D=$(( DLO + (D - DLO + 1) % N ))

@@ -109,13 +109,38 @@ def cmd_domains() -> int:
     return 0
 
 
-def cmd_domain_free(domain: str, wait_s: str = "1.5") -> int:
-    """Another ROS participant on ``domain``: a node, a /clock publisher, a plant."""
+def domain_ports_bound(domain: int) -> list[int]:
+    """UDP ports of ``domain``'s range (7400 + 250 d .. + 249) bound on this host (in this
+    network namespace): a DDS participant of the domain is here. Read from /proc/self/net."""
+    lo = DDS_PORT_BASE + DDS_DOMAIN_GAIN * domain
+    hi = lo + DDS_DOMAIN_GAIN - 1
+    ports = set()
+    for f in ("/proc/self/net/udp", "/proc/self/net/udp6"):
+        try:
+            with open(f) as fh:
+                next(fh, None)
+                for line in fh:
+                    parts = line.split()
+                    if len(parts) > 1 and ":" in parts[1]:
+                        port = int(parts[1].rsplit(":", 1)[1], 16)
+                        if lo <= port <= hi:
+                            ports.add(port)
+        except OSError:
+            pass
+    return sorted(ports)
+
+
+def cmd_domain_free(domain: str, wait_s: str = "6.0") -> int:
+    """Another participant on ``domain``: its UDP ports bound on this host (immediate), and what
+    discovery shows of it within ``wait_s`` (a plant, /clock publishers, other nodes)."""
     try:
         d = int(domain)
         wait = float(wait_s)
     except ValueError:
         fail(f"domain-free: bad arguments {domain!r} {wait_s!r}")
+    ports = domain_ports_bound(d)
+    if not ports:
+        return 0          # no participant of the domain on this host
     import rclpy
     from rclpy.context import Context
     ctx = Context()
@@ -126,12 +151,13 @@ def cmd_domain_free(domain: str, wait_s: str = "1.5") -> int:
         me = node.get_fully_qualified_name()
         t_end = time.monotonic() + wait
         found: list[str] = []
+        clock = 0
         while time.monotonic() < t_end:
-            names = [f"{ns.rstrip('/')}/{n}" for n, ns in node.get_node_names_and_namespaces()]
-            names = [n for n in names if n != me]
+            names = sorted({f"{ns.rstrip('/')}/{n}" for n, ns in
+                            node.get_node_names_and_namespaces()} - {me})
             clock = node.count_publishers("/clock")
-            if names or clock:
-                # wait a little for the rest of a graph, then say what is there
+            if names:
+                # the node names come a little after the endpoints: wait for the rest
                 time.sleep(0.3)
                 names = sorted({f"{ns.rstrip('/')}/{n}" for n, ns in
                                 node.get_node_names_and_namespaces()} - {me})
@@ -143,7 +169,10 @@ def cmd_domain_free(domain: str, wait_s: str = "1.5") -> int:
     finally:
         rclpy.try_shutdown(context=ctx)
     if not found and not clock:
-        return 0
+        print(f"{len(ports)} DDS port(s) of the domain bound ({', '.join(map(str, ports[:6]))}"
+              f"{' ...' if len(ports) > 6 else ''}): a participant that showed no ROS node in "
+              f"{wait:g} s")
+        return 1
     plants = [n for n in found if n.rsplit("/", 1)[-1] == "plant"]
     what = []
     if plants:

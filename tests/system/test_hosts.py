@@ -50,7 +50,8 @@ def test_the_loop_closes_across_two_hosts(tmp_path, hosts):
     pfile.write_text(yaml.safe_dump(prof))
     before = _rx_bytes(prefix)
     out = tmp_path / "run"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get("ROS_DOMAIN_ID", "1")) % 100 + 20))
+    # the script chooses a free domain of its own (below the ephemeral ports)
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     r = subprocess.run(["bash", str(ROOT / "scripts/run_4corner.sh"), "--profile", str(pfile),
                         "--out", str(out), "--controller", "l1", "--handling", "mrs",
                         "--hosts", names, "--no-plots"],

@@ -17,7 +17,8 @@ def test_run_4corner_through_ros2_run(tmp_path):
     pfile = tmp_path / "small.yaml"
     pfile.write_text(yaml.safe_dump(prof))
     out = tmp_path / "run"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(int(os.environ.get("ROS_DOMAIN_ID", "1")) % 100 + 120))
+    # the script chooses a free domain of its own (below the ephemeral ports)
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     r = subprocess.run(["bash", str(ROOT / "scripts/run_4corner.sh"), "--profile", str(pfile),
                         "--out", str(out), "--controller", "l1", "--handling", "mrs"],
                        capture_output=True, text=True, timeout=900, env=env)
