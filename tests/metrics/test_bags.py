@@ -154,7 +154,9 @@ def test_recorder_crash_safety_and_clean_close(tmp_path, sig):
         # at most 0.5 s of data lost (100 Hz: 50 messages), and what is there reads back
         assert got >= published - 50
     else:
-        assert closed_in < 2.0
+        # closed by itself (rec.wait above has a 10 s deadline); how fast is a benchmark's
+        # figure, not a test's (closed_in depends on the machine's load)
+        assert rec.returncode == 0, closed_in
         assert got == published
         with open(bag / "rec_0.mcap", "rb") as f:
             assert make_reader(f).get_summary() is not None

@@ -349,12 +349,16 @@ def _remove(path: Path):
         pass
 
 
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)     # libyaml: some 10x faster
+
+
 def write_metadata(bag: Path, info: dict, *, sync: bool = False):
     """Write metadata.yaml atomically (a temporary file renamed over it; removed on failure)."""
     tmp = bag / "metadata.yaml.tmp"
     try:
         with open(tmp, "w") as f:
-            f.write(yaml.safe_dump({"rosbag2_bagfile_information": info}, sort_keys=False))
+            f.write(yaml.dump({"rosbag2_bagfile_information": info}, Dumper=_DUMPER,
+                              sort_keys=False))
             f.flush()
             if sync:
                 os.fsync(f.fileno())
@@ -416,17 +420,24 @@ def _summary_scan(f, scan: FileScan) -> bool:
     return True
 
 
+_REC_HEAD = struct.Struct("<BQ")
+_MSG_HEAD = struct.Struct("<H4xQ")
+
+
 def _chunk_records(data: bytes):
-    """(offset, opcode, body) of each record of an uncompressed chunk (ValueError if cut)."""
+    """(offset, opcode, length) of each record of an uncompressed chunk (ValueError if cut)."""
     off, n = 0, len(data)
+    out = []
+    unpack = _REC_HEAD.unpack_from
     while off < n:
         if off + 9 > n:
             raise ValueError("record header cut")
-        op, ln = struct.unpack_from("<BQ", data, off)
+        op, ln = unpack(data, off)
         if off + 9 + ln > n:
             raise ValueError("record cut")
-        yield off, op, data[off + 9:off + 9 + ln]
+        out.append((off, op, ln))
         off += 9 + ln
+    return out
 
 
 def scan_file(path: Path) -> FileScan:
@@ -466,25 +477,34 @@ def scan_file(path: Path) -> FileScan:
                     chunk = Chunk.read(ReadDataStream(BytesIO(body)))
                     stream, n = get_chunk_data_stream(chunk, validate_crc=True)
                     data = stream.read(n) if n else b""
-                    recs = list(_chunk_records(data))
+                    recs = _chunk_records(data)
                 except Exception as exc:  # noqa: BLE001 - a damaged chunk ends the readable part
                     scan.stop = f"a damaged chunk ({type(exc).__name__})"
                     break
                 index = {}
-                t0 = t1 = None
-                for off, rop, rbody in recs:
-                    rs = ReadDataStream(BytesIO(rbody))
-                    if rop == Opcode.SCHEMA:
-                        sch = Schema.read(rs)
-                        scan.schemas[sch.id] = sch
-                    elif rop == Opcode.CHANNEL:
-                        ch = Channel.read(rs)
-                        scan.channels[ch.id] = ch
-                    elif rop == Opcode.MESSAGE:
-                        m = Message.read(rs, len(rbody))
-                        index.setdefault(m.channel_id, []).append((m.log_time, off))
-                        t0 = m.log_time if t0 is None else min(t0, m.log_time)
-                        t1 = m.log_time if t1 is None else max(t1, m.log_time)
+                times = []
+                for off, rop, ln_ in recs:
+                    if rop == Opcode.MESSAGE:      # channel id (u16), sequence, log time (u64)
+                        if ln_ < 22:
+                            raise_stop = "a message record too short"
+                            break
+                        cid, t = _MSG_HEAD.unpack_from(data, off + 9)
+                        index.setdefault(cid, []).append((t, off))
+                        times.append(t)
+                    elif rop in (Opcode.SCHEMA, Opcode.CHANNEL):
+                        rs = ReadDataStream(BytesIO(data[off + 9:off + 9 + ln_]))
+                        if rop == Opcode.SCHEMA:
+                            sch = Schema.read(rs)
+                            scan.schemas[sch.id] = sch
+                        else:
+                            ch = Channel.read(rs)
+                            scan.channels[ch.id] = ch
+                else:
+                    raise_stop = None
+                if raise_stop:
+                    scan.stop = raise_stop
+                    break
+                t0, t1 = (min(times), max(times)) if times else (None, None)
                 for cid, lst in index.items():
                     scan.counts[cid] = scan.counts.get(cid, 0) + len(lst)
                     scan.messages += len(lst)
@@ -501,8 +521,11 @@ def scan_file(path: Path) -> FileScan:
                 last_chunk = (ci, index, end)
             elif op == Opcode.MESSAGE_INDEX and last_chunk is not None:
                 ci, index, _ = last_chunk
-                mi = MessageIndex.read(ReadDataStream(BytesIO(body)))
-                ci.message_index_offsets[mi.channel_id] = pos
+                if ln < 2:
+                    scan.stop = "a message index too short"
+                    break
+                (cid,) = struct.unpack_from("<H", body)          # the index's channel id
+                ci.message_index_offsets[cid] = pos
                 ci.message_index_length = end - (ci.chunk_start_offset + ci.chunk_length)
             elif op == Opcode.SCHEMA:
                 sch = Schema.read(ReadDataStream(BytesIO(body)))
