@@ -157,6 +157,20 @@ def test_run_key_follows_the_resolved_configuration_and_the_code():
     assert k1 == k2
 
 
+def test_resolve_is_load_profile_with_the_overrides():
+    spec = parse(axes={"controller.l1.l2": [10.0, 20.0],
+                       "controller.mrs.sat_m": [[3.0, 1.5, 1.2], [2.0, 1.0, 1.0]]},
+                 fixed={"controller.law": "ii", "guidance.size_m": 0.5,
+                        "plant.mocap.faults.freeze_rate": 0.1, "pipeline.feedback": "truth"},
+                 seeds=[1, 7])
+    for run in study_spec.expand(spec, DECLARED):
+        direct = profiles.load_profile(run.profile, **run.overrides())
+        assert resolved_dict(resolve(run)) == resolved_dict(direct)
+        assert resolve(run) == direct
+    with pytest.raises(ConfigError, match="node controller"):
+        resolve(study_spec.RunSpec("", {}, 1, "lab2", {"controller.ii.phi_ratio": [2.0, 3.0]}))
+
+
 # ---- the result table ------------------------------------------------------------------------
 
 def _row(key, **kw):

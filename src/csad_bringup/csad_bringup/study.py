@@ -152,21 +152,44 @@ def compute(plan: Plan, table: ResultTable, todo: list, *, scheduler=None, jobs=
     from distributed import as_completed
     client, cluster = make_client(scheduler, jobs)
     try:
+        # a window of tasks in flight (a few per worker thread), not the whole study: the
+        # scheduler holds thousands of runs' configurations otherwise
+        pending = iter(_batches(todo, batch))
         futures = {}
-        for group in _batches(todo, batch):
+        done = as_completed()
+
+        def window():
+            return max(8, 4 * sum(client.nthreads().values()))
+
+        def submit_next():
+            group = next(pending, None)
+            if group is None:
+                return False
             fut = client.submit(execute, [plan.item(k) for k in group], metrics, plan.code,
                                 key=f"study-{group[0]}-{len(group)}", pure=False, retries=1)
             futures[fut] = group
-        for fut in as_completed(list(futures)):
+            done.add(fut)
+            return True
+
+        size = window()
+        while len(futures) < size and submit_next():
+            pass
+        for n, fut in enumerate(done, 1):
+            group = futures.pop(fut)
             try:
                 rows = fut.result()
             except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the runs stay to do
-                stats["lost"] += len(futures[fut])
-                say(f"lost {len(futures[fut])} run(s) to {type(exc).__name__}: {exc}; "
+                stats["lost"] += len(group)
+                say(f"lost {len(group)} run(s) to {type(exc).__name__}: {exc}; "
                     "the same command runs them again")
-                continue
-            take(rows)
+                rows = None
+            if rows is not None:
+                take(rows)
             fut.release()
+            if n % 64 == 0:
+                size = window()          # workers may have joined or left
+            while len(futures) < size and submit_next():
+                pass
     finally:
         client.close()
         if cluster is not None:
@@ -255,9 +278,60 @@ def run_study(spec: study_spec.StudySpec, out: Path, *, scheduler=None, jobs=Non
     summary.update(skipped=len(already), computed=stats["computed"], failed=stats["failed"],
                    lost=stats["lost"], failed_total=failed_total, wall_s=wall,
                    complete=all(k in table.done for k in distinct))
-    (out / "study.json").write_text(json.dumps(
-        {k: v for k, v in summary.items() if k != "table_md"}, indent=2))
+    summary["_plan"] = plan
+    write_summary(out, summary)
     return summary
+
+
+def write_summary(out: Path, summary: dict):
+    (out / "study.json").write_text(json.dumps(
+        {k: v for k, v in summary.items() if k != "table_md" and not k.startswith("_")},
+        indent=2))
+
+
+def repo_root() -> Path | None:
+    for parent in Path(__file__).resolve().parents:
+        if (parent / "scripts" / "run_4corner.sh").is_file():
+            return parent
+    return None
+
+
+def confirm_dds(plan: Plan, out: Path, summary: dict, *, timeout_s=1800, say=print) -> dict:
+    """Run the best configuration once through the DDS graph (``scripts/run_4corner.sh
+    --profile best_profile.yaml --seed S``) and compare its metrics with the study's twin run of
+    the same configuration and seed (they must agree: the twin equality)."""
+    import subprocess
+    best = summary.get("best")
+    root = repo_root()
+    if best is None or root is None:
+        return {"confirmed": False, "reason": "no best configuration" if best is None else
+                "scripts/run_4corner.sh not found"}
+    i = next(i for i, r in enumerate(plan.runs)
+             if study_pareto.Config(r.case, r.point, r.profile, {}).label == best["label"])
+    run, key = plan.runs[i], plan.keys[i]
+    row = {r["key"]: r for r in read_rows(out / "results.csv")}.get(key)
+    if row is None or row.get("status") != "ok":
+        return {"confirmed": False, "reason": "the best configuration's run is not in the table"}
+    dds = out / "dds_best"
+    cmd = ["bash", str(root / "scripts" / "run_4corner.sh"), "--profile", best["profile"],
+           "--seed", str(run.seed), "--out", str(dds), "--no-plots",
+           "--timeout", str(int(timeout_s))]
+    say("confirming through the DDS graph: " + " ".join(cmd[1:]), flush=True)
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s + 60)
+    if r.returncode != 0 or not (dds / "summary.json").is_file():
+        return {"confirmed": False, "reason": f"run_4corner.sh exited {r.returncode}",
+                "tail": r.stdout[-1500:] + r.stderr[-1500:]}
+    live = json.loads((dds / "summary.json").read_text())["metrics"]["total"]
+    rel = max(abs(live[m] - row[m]) / max(abs(row[m]), 1e-12) for m in study_pareto.OBJECTIVES)
+    res = {"confirmed": rel <= 1e-6, "seed": run.seed, "max_relative_difference": rel,
+           "dds": {m: live[m] for m in study_pareto.OBJECTIVES},
+           "twin": {m: row[m] for m in study_pareto.OBJECTIVES}, "run_dir": str(dds)}
+    say(f"DDS run of the best configuration (seed {run.seed}): IAE {live['iae']:.4f} IAEW "
+        f"{live['iaew']:.4f} IADC {live['iadc']:.4f}; the study's twin run: IAE {row['iae']:.4f} "
+        f"IAEW {row['iaew']:.4f} IADC {row['iadc']:.4f}; "
+        + ("they agree" if res["confirmed"] else "they DIFFER") + f" ({rel:.1e} relative)",
+        flush=True)
+    return res
 
 
 def _seeds(text):
@@ -284,6 +358,8 @@ def main(argv=None):
     ap.add_argument("--serial", action="store_true", help="in this process, no dask")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--confirm-dds", action="store_true",
+                    help="re-run the best configuration through the DDS graph (run_4corner.sh)")
     args = ap.parse_args(argv)
     try:
         spec = load_study(args.study, seeds=_seeds(args.seeds), max_time_s=args.max_time,
@@ -299,6 +375,13 @@ def main(argv=None):
         return 2
     print()
     print(summary["table_md"])
+    if args.confirm_dds:
+        summary["dds"] = confirm_dds(summary["_plan"], out, summary)
+        write_summary(out, summary)
+        if not summary["dds"].get("confirmed"):
+            print(f"study: the DDS run does not confirm the twin: {summary['dds']}",
+                  file=sys.stderr)
+            return 1
     print(f"written: {out}/results.csv, study.md, study.json"
           + (", pareto.png, sensitivity_*.png" if not args.no_plots else "")
           + (", best_profile.yaml" if "best" in summary else ""))

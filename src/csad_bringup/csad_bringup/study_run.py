@@ -15,9 +15,10 @@ import os
 import socket
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 
-from csad_model.config import as_dict
+from csad_model.config import ConfigError, as_dict, build
 
 from .profiles import Profile, load_profile
 from .study_spec import BASE_METRICS, NODES, RunSpec
@@ -70,10 +71,29 @@ def code_version(refresh: bool = False) -> str:
     return _CODE_VERSION
 
 
+_BASES: dict = {}
+
+
+def _base(name: str) -> Profile:
+    prof = _BASES.get(name)
+    if prof is None:
+        prof = _BASES[name] = load_profile(name)
+    return prof
+
+
 def resolve(run: RunSpec) -> Profile:
     """The Profile of a run: its base profile with every override applied (refused with the
-    reason if a value does not fit)."""
-    return load_profile(run.profile, **run.overrides())
+    reason if a value does not fit); ``load_profile(run.profile, **run.overrides())``, with the
+    base profile's file read once (a profile file takes tens of ms to parse)."""
+    base = _base(run.profile)
+    changed = {}
+    for node, values in run.overrides().items():
+        cfg = getattr(base, node)
+        try:
+            changed[node] = build(type(cfg), {**as_dict(cfg, flat=True), **values})
+        except ConfigError as exc:
+            raise ConfigError(f"profile {base.path.name}, node {node}: {exc}") from None
+    return replace(base, **changed)
 
 
 def resolved_dict(prof: Profile) -> dict:
