@@ -11,6 +11,9 @@ while a client watches its channel, so an idle bridge costs less).
   for ``--rt-s`` seconds without and with the bridge; its latency p99 (capture sample -> applied
   force) and loop period p99.
 
+- the CPU one more reader (the bridge, watched) costs a publishing process per publication
+  (CPU time: less sensitive to a loaded machine than the wall-clock figures above).
+
 The watching app is a separate process (tests/live/fgclient.py) subscribed to every channel.
 Run: python benchmarks/bench_live.py [--size 0.5] [--reps 1] [--rt-s 30]
 """
@@ -188,3 +191,67 @@ if not args.skip_realtime:
               f"period p99 {per99:.2f} ms" + (f", bridge CPU {cpu / (args.rt_s + 6) * 100:.0f} % "
                                                 f"of a core" if wb else ""), flush=True)
     print(f"  latency p99 difference: {rows[True] - rows[False]:+.2f} ms")
+
+# ---------------------------------------------------------------------------------------------
+# What one more reader (the bridge, watched) costs a publisher: CPU time of the publishing
+# process per publication (less sensitive to a loaded machine than wall-clock figures). Base:
+# one subscriber in another process, as every topic of a run has (the recorder, the metrics).
+import rclpy  # noqa: E402
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+
+from csad_common.qos import DATA  # noqa: E402
+
+SUB = """
+import rclpy
+from geometry_msgs.msg import WrenchStamped
+from csad_common.qos import DATA
+rclpy.init(); n = rclpy.create_node('bench_live_sub')
+n.create_subscription(WrenchStamped, '/bench_live/x', lambda m: None, DATA)
+try:
+    while rclpy.ok():
+        rclpy.spin_once(n, timeout_sec=0.1)
+except Exception:
+    pass
+"""
+os.environ["ROS_DOMAIN_ID"] = "231"
+rclpy.init()
+node = rclpy.create_node("bench_live_pub")
+pub = node.create_publisher(WrenchStamped, "/bench_live/x", DATA)
+sub = subprocess.Popen([sys.executable, "-c", SUB], stderr=subprocess.DEVNULL,
+                       start_new_session=True)
+while pub.get_subscription_count() < 1:
+    rclpy.spin_once(node, timeout_sec=0.1)
+n_msgs, period = 2000, 0.002
+m = WrenchStamped()
+
+
+def per_publish():
+    c0 = time.process_time()
+    for _ in range(n_msgs):
+        time.sleep(period)
+    idle = time.process_time() - c0
+    c0 = time.process_time()
+    for _ in range(n_msgs):
+        pub.publish(m)
+        time.sleep(period)
+    return (time.process_time() - c0 - idle) / n_msgs
+
+
+print(f"\none publish of a WrenchStamped ({n_msgs} at 500 Hz), CPU of the publishing process:")
+base = per_publish()
+print(f"  one subscriber process:            {base * 1e6:5.0f} us")
+bridge = Bridge()
+while pub.get_subscription_count() < 2:
+    rclpy.spin_once(node, timeout_sec=0.1)
+time.sleep(1.0)
+with_b = per_publish()
+bcpu = bridge.stop()
+print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us ({(with_b - base) * 1e6:+.0f} us; "
+      f"bridge CPU {bcpu / (2 * n_msgs * period + 2) * 100:.0f} % of a core)")
+print(f"  a lockstep step makes about 8 publications, the real-time chain sample -> estimate -> "
+      f"force 3: about {(with_b - base) * 8 * 1e6:+.0f} us of CPU per step, "
+      f"{(with_b - base) * 3 * 1e3:+.3f} ms on the latency path")
+os.killpg(sub.pid, signal.SIGTERM)
+sub.wait()
+node.destroy_node()
+rclpy.try_shutdown()
