@@ -281,7 +281,8 @@ class BagWriter:
                     f"(t = {(rep.t_max - rep.t_min) * 1e-9:.2f} s), metadata.yaml true"
                     if rep.messages else "bag closed, no message reached the disk")
         except (BagError, OSError) as exc2:
-            kept = (f"the bag could not be sealed ({exc2}); after freeing space run "
+            kept = ("nothing was recorded" if self.count == 0 else
+                    f"the bag could not be sealed ({exc2}); after freeing space run "
                     f"`ros2 run csad_metrics reindex {self.path}`")
         self.failed = f"cannot write bag {self.path}: {reason}; {kept}"
         raise BagError(self.failed) from None
