@@ -69,7 +69,7 @@ class EstimatorConfig:
                                  "correction beyond the predicted motion (m/s, m/s, rad/s): the "
                                  "dead-reckoning error is absorbed gradually, not in a step that "
                                  "would kick the controller", lo=0.0, lo_open=True)
-    recovery_accel_factor: float = param(0.1, "while recovering, the velocity may change by "
+    recovery_accel_factor: float = param(0.5, "while recovering, the velocity may change by "
                                          "this fraction of accel_limit per sample (the "
                                          "dead-reckoned velocity is corrected gently)",
                                          lo=0.0, lo_open=True, hi=1.0)

@@ -172,6 +172,10 @@ class PoseEstimator:
         self.learner.restart()
         self._init_state()
 
+    def _reinit_at(self, sample_u):
+        """Re-initialise on recovery at the new sample (default: (4.10)-(4.11))."""
+        self._reinit()
+
     def set_applied_force(self, tau_body):
         """The force the thrusters apply now (used by the model-based observer): non-finite is
         refused, beyond ``max_force`` clamped (both counted)."""
@@ -284,7 +288,7 @@ class PoseEstimator:
             if was_silent and self.mode not in (FROZEN, DEAD_RECKONING, LOST):
                 c.silences += 1
             self._dead_reckon_to(t_s)
-            self._reinit()
+            self._reinit_at(sample_u)
             self.mode = RECOVERING
             self.recover_left = cfg.recovery_samples
             self.dr_since = None
@@ -368,7 +372,7 @@ class PoseEstimator:
             self.jump_run += 1
             if self.jump_run >= cfg.jump_accept_after:
                 c.jumps_accepted += 1
-                self._reinit()
+                self._reinit_at(sample_u)
                 self._set_distinct(sample_u, t_s)
                 return False
             c.jumps_refused += 1
@@ -484,6 +488,7 @@ class DerivativeFilter(PoseEstimator):
         self.eta_hat_u = (0.0, 0.0, 0.0)
         self._since_capture = 0.0         # time since the last capture the filter used
         self._gains_h, self._gains = None, None
+        self._offset = (0.0, 0.0, 0.0)    # published minus filtered pose after a recovery
 
     def _start(self, eta):
         self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
@@ -491,10 +496,12 @@ class DerivativeFilter(PoseEstimator):
         self._since_capture = 0.0
 
     def _get_state(self):
-        return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture)
+        return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture,
+                self._offset)
 
     def _set_state(self, s):
-        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture = s
+        (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture,
+         self._offset) = s
 
     def _update(self, dt, m, new_capture):
         if self.config.kind == "plain":
@@ -542,14 +549,7 @@ class DerivativeFilter(PoseEstimator):
         f0, f1, f2 = self.eta_f
         g0, g1, g2 = self.deta_f
         p = (f0 + h * g0, f1 + h * g1, f2 + h * g2)
-        e = [m[0] - p[0], m[1] - p[1], m[2] - p[2]]
-        if self.mode == RECOVERING:
-            # absorb the dead-reckoning error gradually: the correction beyond the predicted
-            # motion is limited to recovery_rate * h per capture
-            lim = cfg.recovery_rate
-            for i, al in enumerate((a0, a1, a2)):
-                e_max = lim[i] * h / al
-                e[i] = min(max(e[i], -e_max), e_max)
+        e = (m[0] - p[0], m[1] - p[1], m[2] - p[2])
         ef = (p[0] + a0 * e[0], p[1] + a1 * e[1], p[2] + a2 * e[2])
         d = (g0 + k0 * e[0], g1 + k1 * e[1], g2 + k2 * e[2])
         psi = ef[2]
@@ -560,7 +560,21 @@ class DerivativeFilter(PoseEstimator):
         nu = (n0 + _clamp(nu[0] - n0, l0 * n), n1 + _clamp(nu[1] - n1, l1 * n),
               n2 + _clamp(nu[2] - n2, l2 * n))
         d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
-        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
+        o = self._decay_offset(h)
+        self.eta_f, self.deta_f, self.nu_hat = ef, d, nu
+        self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
+
+    def _decay_offset(self, dt):
+        """The recovery offset (dead-reckoned minus measured pose at the recovery) moved toward
+        zero by at most recovery_rate * dt: the published pose absorbs the dead-reckoning error
+        gradually, not in a step that would kick the controller."""
+        o = self._offset
+        if o[0] or o[1] or o[2]:
+            lim = self.config.recovery_rate
+            o = tuple(min(max(0.0, o[i] - lim[i] * dt), o[i] + lim[i] * dt) if o[i] > 0.0 else
+                      max(min(0.0, o[i] + lim[i] * dt), o[i] - lim[i] * dt) for i in range(3))
+            self._offset = o
+        return o
 
     def _update_per_sample(self, dt, m):
         """The lab's plain filter: (4.4)-(4.7) at every sample, repeats included, no limits."""
@@ -588,7 +602,10 @@ class DerivativeFilter(PoseEstimator):
         x, y, p = self.eta_hat_u
         u, v, r = self.nu_hat
         c, s = math.cos(p), math.sin(p)
-        self.eta_hat_u = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), p + dt * r)
+        o0 = self._offset
+        o = self._decay_offset(dt)
+        self.eta_hat_u = (x + dt * (c * u - s * v) + o[0] - o0[0],
+                          y + dt * (s * u + c * v) + o[1] - o0[1], p + dt * r + o[2] - o0[2])
         self._since_capture += dt
 
     def _reinit(self):
@@ -597,6 +614,24 @@ class DerivativeFilter(PoseEstimator):
         c, s = math.cos(p), math.sin(p)
         u, v, r = self.nu_hat
         self.eta_f = self.eta_hat_u
+        self.deta_f = (c * u - s * v, s * u + c * v, r)
+        self._since_capture = 0.0
+        self._offset = (0.0, 0.0, 0.0)
+
+    def _reinit_at(self, sample_u):
+        """(4.10)-(4.11) with the filter restarted at the measurement: d(eta_f) = R(psi^) nu^
+        (the dead-reckoned velocity), eta_f = y, and the difference eta^ - y kept as an offset
+        of the published pose that decays at recovery_rate. The filter itself is never pulled
+        by the dead-reckoning error (a clipped innovation would bias its velocity)."""
+        if self.config.kind == "plain":
+            self._reinit()
+            return
+        e = self.eta_hat_u
+        p = e[2]
+        c, s = math.cos(p), math.sin(p)
+        u, v, r = self.nu_hat
+        self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], e[2] - sample_u[2])
+        self.eta_f = tuple(sample_u)
         self.deta_f = (c * u - s * v, s * u + c * v, r)
         self._since_capture = 0.0
 
