@@ -76,9 +76,15 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         scene = client.channels[core.SCENE_TOPIC]
         assert scene["schemaName"] == "foxglove.SceneUpdate"
 
+        # a topic is subscribed in ROS only while the app watches its channel
+        def bridge_readers(topic):
+            return sum(1 for i in probe.get_subscriptions_info_by_topic(topic)
+                       if i.node_name == "live")
+        assert bridge_readers("/csad/state/estimate") == 0
         # state/estimate: the messages decode to what the estimator published
         sid = client.subscribe("/csad/state/estimate")
         client.wait(lambda: len(client.data[sid]) >= 30, 30, "30 state/estimate messages")
+        assert bridge_readers("/csad/state/estimate") == 1
         matched = 0
         for _t, payload in client.data[sid]:
             m = deserialize_message(payload, Odometry)
@@ -97,6 +103,10 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         assert client.times[-1] <= nodes["plant"].plant.t * 1e9 + 1
         log_times = [t for t, _ in client.data[sid]]
         assert log_times == sorted(log_times) and log_times[-1] < 10**12   # sim, not wall
+
+        client.send(op="unsubscribe", subscriptionIds=[sid])
+        client.wait(lambda: bridge_readers("/csad/state/estimate") == 0, 10,
+                    "the bridge to drop its state/estimate subscription")
 
         # parameters: read, switch the law, see it on /diagnostics
         assert client.get_parameters(["/csad/controller.law"]) == {"/csad/controller.law": "l1"}

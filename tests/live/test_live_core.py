@@ -108,3 +108,10 @@ def test_scene_update_encodes_and_deletes_what_has_no_pose():
     assert b"map_ned" in full and b"ship" in full and b"path" in full
     assert b"map_ned" not in bare and b"ship" in bare           # a deletion by id
     assert len(full) > len(bare)
+
+
+def test_only_a_loopback_bind_goes_without_a_warning():
+    for host in ("127.0.0.1", "localhost", "::1"):
+        assert core.exposure_warning(host) is None
+    w = core.exposure_warning("0.0.0.0")
+    assert w.startswith("live: warning: --host 0.0.0.0 exposes the whole ROS graph")

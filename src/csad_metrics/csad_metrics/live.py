@@ -53,7 +53,6 @@ from . import live_core as core
 from .plot import SHIP_B, SHIP_L
 
 LAYOUT = "config/foxglove/csad_dp.json"
-LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
                          reliability=ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.VOLATILE)
@@ -524,10 +523,9 @@ def main(argv=None):
     ap.add_argument("--port", type=int, default=8765, help="port (0: any free port)")
     ap.add_argument("--ns", default="/csad", help="the graph's namespace (for the scene)")
     args = ap.parse_args(user)
-    if args.host not in LOCAL_HOSTS:
-        print(f"live: warning: --host {args.host} exposes the whole ROS graph (every topic, "
-              "parameter changes, guidance start/stop) to anyone who can reach this address",
-              file=sys.stderr)
+    warning = core.exposure_warning(args.host)
+    if warning:
+        print(warning, file=sys.stderr)
     if os.environ.get("CSAD_LIVE_DEBUG"):      # the SDK's own log (connections, drops)
         logging.basicConfig(level=logging.DEBUG)
         foxglove.set_log_level(logging.DEBUG)

@@ -43,6 +43,17 @@ TYPE_WORDS = {BOOL: "a bool", INTEGER: "an integer", DOUBLE: "a number", STRING:
               STRING_ARRAY: "a list of strings"}
 
 
+LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
+
+
+def exposure_warning(host: str) -> str | None:
+    """The warning for a bind address other than the loopback one (None for loopback)."""
+    if host in LOCAL_HOSTS:
+        return None
+    return (f"live: warning: --host {host} exposes the whole ROS graph (every topic, parameter "
+            "changes, guidance start/stop) to anyone who can reach this address")
+
+
 class LiveError(ValueError):
     """Bad input from the app (an unknown name, a value of the wrong type): one line."""
 
