@@ -139,6 +139,20 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         assert "unknown parameter /csad/controller.no_such" in msgs
         assert "/csad/controller.law: expected a string, got 3.0" in msgs
 
+        # gains: a number (an integer written for a float) and a list; out of range refused
+        got = client.set_parameters({"/csad/controller.nominal.delta_p": 1,
+                                     "/csad/controller.nominal.gamma2": [0.3, 0.3, 0.2]})
+        assert got == {"/csad/controller.nominal.delta_p": 1.0,
+                       "/csad/controller.nominal.gamma2": [0.3, 0.3, 0.2]}
+        nominal = nodes["controller"].params.config.nominal
+        assert nominal.delta_p == 1.0 and list(nominal.gamma2) == [0.3, 0.3, 0.2]
+        n_status = len(client.statuses)
+        assert client.set_parameters({"/csad/controller.nominal.delta_p": 500.0}) == \
+            {"/csad/controller.nominal.delta_p": 1.0}
+        client.wait(lambda: len(client.statuses) > n_status, 10, "a status for the range")
+        assert client.statuses[n_status]["message"].startswith(
+            "/csad/controller.nominal.delta_p refused: ")
+
         # a change made elsewhere (not through the app) reaches an app that subscribed
         client.send(op="subscribeParameterUpdates", parameterNames=["/csad/controller.law"])
         client.pump(0.2)
