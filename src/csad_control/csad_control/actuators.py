@@ -29,9 +29,10 @@ class MagnitudeRateSaturation:
       4.36/4.39 of Chapter 4 are described the same way) and its tables have MRS lower the
       wear IADC: 62 -> 41 (Table 3.3, L1), 61 -> 46 (I&I), 127 -> 97 (Table 4.7), and for
       session 2 it states that L1-MRS "has reduced control rate metric IADC ... than the
-      nominal NP-NV" (97 against 107). Measured (twin, lab2, seed 1): L1-MRS IADC 138 held,
-      286 spread, against NP-NV 259 and unconstrained L1 314; IAE 48.0 vs 48.4. Only the
-      held reading keeps L1-MRS below NP-NV.
+      nominal NP-NV" (97 against 107). Measured (twin, lab2, seed 1): L1-MRS IADC 90 held,
+      191 spread, against NP-NV 148 and unconstrained L1 167; IAE 47.7 vs 48.1. Spread, the
+      MRS would raise L1's wear above the unconstrained law's; only the held reading keeps
+      L1-MRS below NP-NV (thesis_sim: 104 held, 214 spread, unconstrained 392).
     - ``spread``: each change of tau_c spread over the control period as a constant rate
       (change / control_period_s) until the next update: d(tau_c) as the slope of the
       piecewise-linear signal. Kept as an option.

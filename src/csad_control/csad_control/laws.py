@@ -288,6 +288,13 @@ class IIAdaptation:
     within +-``phi_max[8:]``. theta = phi^ + beta is kept inside the box
     |theta_i - phi_nominal_i| <= phi_max_i. ``phi_at_bound`` / ``saturated`` say when either
     projection is active (reported on /diagnostics).
+
+    Sway demand (issue 12.3, kept as designed): beta adds about 0.3 M z2 of velocity feedback
+    (the thesis notes it in 3.2.2), so I&I asks for more sway force than the other laws. On
+    lab2 with the estimator (twin, seeds 1-3) the unconstrained I&I's sway demand has an rms of
+    4.2 N and peaks of 12.6 N against the plant's limit of 1.98 N (above it 25 % of the time);
+    NP-NV 1.17 N rms / 5.9 N peak (9 %), L1 1.57 N / 6.2 N (13 %). The controller reports such
+    a demand on /diagnostics (``actuator_limit``).
     """
 
     __slots__ = ("model", "gains", "phi_hat", "phi0", "_prev_phi", "_prev_mz", "saturated",
