@@ -101,7 +101,7 @@ class Recorder(Node):
             except Exception as exc:  # noqa: BLE001 - a type we cannot load is reported, skipped
                 self.failed[topic] = str(exc)
                 self._announce_topics()
-                self.get_logger().warning(f"cannot record {topic} ({type_name}): {exc}")
+                self.get_logger().warning(f"cannot record {topic!r:.120}: {exc}")
                 continue
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_msg(t, data), qos, raw=True)
