@@ -40,7 +40,8 @@ from foxglove import MessageSchema, Parameter as FgParameter, ParameterType as F
 from foxglove.channels import SceneUpdateChannel
 from foxglove.websocket import Capability
 from rcl_interfaces.msg import Parameter as RosParameter, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, \
+    SetParameters
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
@@ -138,6 +139,17 @@ class Gateway:
             out.append(_ros_fields(one[0]) if one else (core.NOT_SET, None))
         return out
 
+    def _types(self, node, names):
+        """The declared type of each of ``names`` (NOT_SET for an undeclared one): from the
+        descriptors, so a parameter declared without a value (an empty list) has its type."""
+        def ask(ns):
+            return self._call(DescribeParameters, f"{node}/describe_parameters",
+                              DescribeParameters.Request(names=list(ns))).descriptors
+        got = ask(names)
+        if len(got) == len(names):
+            return [d.type for d in got]
+        return [(one[0].type if one else core.NOT_SET) for one in (ask([n]) for n in names)]
+
     def get(self, names):
         """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
         one-line errors of the names it could not read."""
@@ -184,7 +196,7 @@ class Gateway:
             for node, items in by_node.items():
                 names = [n for n, _ in items]
                 try:
-                    types = [t for t, _ in self._get(node, names)]
+                    types = self._types(node, names)
                 except core.LiveError as exc:
                     errors.append(str(exc))
                     continue
