@@ -95,3 +95,25 @@ def test_stale_poses_of_a_flood_are_dropped_and_reported_as_overload(ros):
     _stream(ex, drv, pub, 20)
     assert _spin_until(ex, lambda: len(got) >= 15)
     assert math.isfinite(est.core.eta_hat_u[0])
+
+
+def test_learning_and_a_disagreeing_configured_rate_are_reported_on_diagnostics(ros):
+    est, drv, ex, got, diags = _setup([Parameter("capture_rate_hz", value=20.0)])
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
+    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    _stream(ex, drv, pub, 120)                 # every sample new: 100 Hz, not the 20 configured
+    assert _spin_until(ex, lambda: any(
+        "configured capture rate 20 Hz disagrees with the stream's 100.0 Hz" in d.message
+        and d.level == b"\x01" for d in diags))
+    assert est.core.capture_hz == pytest.approx(100.0) and est.core.freeze_run == 3
+
+
+def test_learning_mode_is_reported_until_the_rate_is_known(ros):
+    est, drv, ex, got, diags = _setup()
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
+    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    now = drv.get_clock().now().nanoseconds
+    pub.publish(pose_msg((0.0, 0.0, 0.2), ns_to_stamp(now)))
+    assert _spin_until(ex, lambda: any(values_of(d)["mode"] == "learning" and d.level == b"\x01"
+                                       and "learning the capture rate" in d.message
+                                       for d in diags))

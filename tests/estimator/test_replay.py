@@ -83,3 +83,58 @@ def test_live_replay_publishes_at_the_recorded_pace_times_the_rate():
         assert 5.5 < secs < 9.0, out
     finally:
         rclpy.try_shutdown()
+
+
+def _write_stream_bag(path, capture, t_end=30.0, pose_type="geometry_msgs/msg/PoseStamped"):
+    """A lab-style bag: the emulated Qualisys at ``capture`` Hz (freezes, jumps) at 100 Hz."""
+    from rclpy.serialization import serialize_message
+
+    from csad_common.msgs import pose_msg, s_to_stamp
+    from csad_model.config import build
+    from csad_plant.config import PlantConfig
+    from csad_plant.core import Plant
+    p = Plant(build(PlantConfig, {"seed": 2, "mocap": {"capture_rate_hz": capture, "faults": {
+        "freeze_rate": 0.1, "freeze_min_s": 0.2, "freeze_max_s": 2.0, "jump_rate": 0.1}}}))
+    truth = []
+    with BagWriter(path) as w:
+        w.add_topic("/csad/qualisys/pose", pose_type)
+        for _ in range(int(t_end * 100)):
+            m, _ = p.measure()
+            if m is not None:
+                w.write("/csad/qualisys/pose", int(round(p.t * 1e9)),
+                        serialize_message(pose_msg(m.eta_ned, s_to_stamp(p.t))))
+            truth.append((p.t, p.nu))
+            p.command((2.0, 0.6, 0.3), p.t)
+            p.advance()
+    return p.mocap.counts
+
+
+@pytest.mark.parametrize("capture", [20.0, 200.0])
+def test_replay_with_no_flags_learns_the_rate_and_says_so(tmp_path, capture, capsys):
+    """Issue 11: a 20 Hz bag replayed with no flags was taken as 50 Hz (3841 'freezes')."""
+    from csad_estimator.replay import main
+    counts = _write_stream_bag(tmp_path / "b", capture)
+    assert main([str(tmp_path / "b")]) == 0
+    out = capsys.readouterr().out
+    shown = min(capture, 100.0)
+    assert f"capture rate: {shown:.1f} Hz learned from the stream" in out
+    assert "hold lengths in samples at 100 Hz over the whole stream" in out
+    freezes = int(out.split("freezes detected: ")[1].split()[0])
+    assert freezes <= counts["freeze"] + 1
+    # pinned to a wrong rate: the disagreement is printed with both numbers
+    assert main([str(tmp_path / "b"), "--capture-rate", "10"]) == 0
+    out = capsys.readouterr().out
+    assert f"WARNING: configured capture rate 10 Hz disagrees with the stream's {shown:.1f} Hz" \
+        in out
+
+
+@pytest.mark.parametrize("pose_type", ["nav_msgs/msg/Odometry", "std_msgs/msg/String"])
+def test_a_pose_topic_of_the_wrong_type_is_refused_in_one_line(tmp_path, pose_type, capsys):
+    from csad_estimator.replay import main
+    with BagWriter(tmp_path / "b") as w:
+        w.add_topic("/csad/qualisys/pose", pose_type)
+        w.write("/csad/qualisys/pose", 0, b"\x00\x01\x00\x00" + b"\x00" * 64)
+    assert main([str(tmp_path / "b")]) == 1
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and f"is {pose_type}, expected geometry_msgs/msg/PoseStamped" \
+        in err
