@@ -165,3 +165,32 @@ def test_the_end_of_a_study_front_figures_and_a_best_profile(tmp_path, pinned_en
     res = twin.run(str(out / "best_profile.yaml"), seed=1, max_time_s=400.0, log=False)
     assert (res.metrics["total"]["iae"], res.metrics["total"]["iaew"],
             res.metrics["total"]["iadc"]) == best
+
+
+def test_l2_study_is_table_4_5_of_the_campaign(tmp_path, pinned_env):
+    import csv
+
+    from csad_bringup import campaign
+    from csad_bringup.study_table import read_rows
+    from csad_bringup.study_thesis import _fields
+    idxs = [i for i, c in enumerate(campaign.CASES) if _fields(c)[0] == "4.5"]
+    r = subprocess.run(study_cmd("l2", tmp_path / "study", "--serial", "--seeds", "1,2",
+                                 "--max-time", "20"),
+                       env=pinned_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    rows = read_rows(tmp_path / "study" / "results.csv")
+    ours = {round(x["controller.l1.l2"], 9): x for x in rows if not x["case"] and x["seed"] == 2}
+    wanted = {round(_fields(campaign.CASES[i])[5]["l1.l2"], 9): i for i in idxs}
+    assert set(ours) == set(wanted)
+    assert len(rows) == 2 * len(idxs)          # the reference (14.4 pi) is one of them: no row
+    campaign.run_campaign([1, 2], 1, tmp_path / "campaign", max_time=20.0, cases=idxs,
+                          progress=lambda *a: None)
+    with open(tmp_path / "campaign" / "campaign.csv") as f:
+        theirs = [t for t in csv.DictReader(f) if t["seed"] == "2"]
+    assert len(theirs) == len(idxs)
+    for t in theirs:
+        i = next(i for i in idxs if _fields(campaign.CASES[i])[1] == t["controller"])
+        x = ours[round(_fields(campaign.CASES[i])[5]["l1.l2"], 9)]
+        assert x["seed"] == 2
+        for m in ("iae", "iaew", "iadc"):
+            assert f"{x[m]:.4f}" == t[m], (t["controller"], m)

@@ -75,7 +75,7 @@ def test_values_are_checked_against_the_parameters_ranges_and_choices():
 
 def test_shipped_study_files_load():
     for name in study_spec.available():
-        if name != "thesis":
+        if name not in ("thesis", "l2"):
             spec = study_spec.load(study_spec.study_path(name))
             assert study_spec.expand(spec)
 

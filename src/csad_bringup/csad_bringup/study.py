@@ -3,7 +3,7 @@
 on dask.distributed.
 
 Runs every configuration of a study file (``config/studies/NAME.yaml``; ``thesis`` is the
-thesis campaign of ``campaign.py``) with the offline twin, on a LocalCluster of N worker
+thesis campaign of ``campaign.py``, ``l2`` its Table 4.5) with the offline twin, on a LocalCluster of N worker
 processes (default: the cores) or on the cluster of ``--scheduler`` (workers started with
 ``dask worker tcp://HOST:PORT`` where the workspace is sourced). Results stream to
 ``DIR/results.csv`` as they finish, one row per run key (a hash of the run's resolved
@@ -32,9 +32,9 @@ from .study_table import ResultTable, columns, read_rows
 def load_study(name: str, *, seeds=None, max_time_s=None, only=None) -> study_spec.StudySpec:
     """A study by name (``thesis``, a file in config/studies) or path, with the command's
     overrides of its seeds, run length and cases."""
-    if name == "thesis":
-        from .study_thesis import thesis_spec
-        spec = thesis_spec()
+    if name in ("thesis", "l2"):
+        from .study_thesis import l2_spec, thesis_spec
+        spec = thesis_spec() if name == "thesis" else l2_spec()
     else:
         spec = study_spec.load(study_spec.study_path(name))
     if seeds is not None:

@@ -360,7 +360,7 @@ def study_dirs() -> list[Path]:
 
 
 def available() -> list[str]:
-    names = {"thesis"}
+    names = {"thesis", "l2"}
     for d in study_dirs():
         names.update(p.stem for p in d.glob("*.yaml"))
     return sorted(names)

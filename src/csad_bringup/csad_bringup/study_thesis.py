@@ -1,8 +1,13 @@
-"""``--study thesis``: the thesis campaign of ``campaign.py`` as a study (its cases imported,
-not copied): one case per campaign case, its profile, law, handling and controller overrides."""
+"""``--study thesis`` and ``--study l2``: the thesis campaign of ``campaign.py`` as studies (its
+cases imported, not copied). ``thesis``: one case per campaign case, its profile, law, handling
+and controller overrides. ``l2``: Table 4.5's L2 gain study, an axis ``controller.l1.l2`` over
+the values of campaign.py's Table 4.5 cases, with their profile, law and handling, and the
+profile's own L2 (Table 4.6: 14.4 pi, the thesis' choice) marked."""
 from __future__ import annotations
 
-from .study_spec import Case, StudySpec, check_param, declared_parameters
+from csad_model.config import ConfigError
+
+from .study_spec import REFERENCE, Axis, Case, StudySpec, check_param, declared_parameters
 
 THESIS_MARK = "4.7 L1 MRS"        # the lab-2 choice: L1 with MRS, Table 4.6 gains
 
@@ -49,3 +54,26 @@ def thesis_spec(seeds=(1, 2, 3), max_time_s: float = 1500.0) -> StudySpec:
                  "sim_time_s"),
         mark=THESIS_MARK if any(c.label == THESIS_MARK for c in cases) else "",
         description="the thesis campaign (campaign.py's cases): Monte Carlo over seeds")
+
+
+L2 = "controller.l1.l2"
+
+
+def l2_spec(seeds=(1, 2, 3), max_time_s: float = 1500.0) -> StudySpec:
+    """Table 4.5 as a study: campaign.py's Table 4.5 cases, as one axis of L2 values."""
+    cases = [c for c in thesis_cases() if c.table == "4.5"]
+    if not cases or any(L2 not in c.fixed for c in cases):
+        raise ConfigError("campaign.py has no Table 4.5 cases with controller l1.l2 overrides")
+    rest = [{k: v for k, v in c.fixed.items() if k != L2} for c in cases]
+    if any(r != rest[0] for r in rest) or len({c.profile for c in cases}) != 1:
+        raise ConfigError("campaign.py's Table 4.5 cases differ in more than L2: "
+                          + "; ".join(f"{c.label}: {c.profile} {c.fixed}" for c in cases))
+    return StudySpec(
+        name="l2", profile=cases[0].profile, fixed=dict(rest[0]),
+        axes=(Axis(L2, tuple(c.fixed[L2] for c in cases)),), sampling="grid",
+        seeds=tuple(seeds), max_time_s=float(max_time_s),
+        metrics=("iae", "iaew", "iadc", "energy", "e_max", "completed", "sim_time_s"),
+        reference=True, mark=REFERENCE,
+        description="Table 4.5 (campaign.py's cases): the L1 predictor gain L2 on lab2, "
+                    + ", ".join(f"{c.label} (thesis IAE/IAEW/IADC {'/'.join(map(str, c.thesis))})"
+                                for c in cases))
