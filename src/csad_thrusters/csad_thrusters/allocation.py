@@ -21,14 +21,15 @@ Methods (``AllocatorConfig.method``)
 - ``qp``: fixed angles, min f^T W f + (tau - B f)^T Q (tau - B f) subject to the thrust bounds,
   solved exactly by :func:`solve_box_qp` (a primal active-set method). With Q >> W the force
   error is least first, then the thrust.
-- ``qp_azimuth``: rotatable azimuths, one linearised QP per step in (f, d_alpha) (Johansen,
-  Fossen and Berge 2004, "Constrained nonlinear control allocation with singularity avoidance
-  using sequential quadratic programming"): B(a0 + da) f ~ B(a0) f + J da with
-  J[:, i] = f0_i dB/da_i, |da| <= alpha_dot_max dt, forward thrust only (the lab's azimuth
-  driver turns a force into angle and magnitude), and the azimuths kept out of the ABS
-  forbidden sectors when ``forbidden_zones`` is on. The azimuth step is drawn towards the
-  angles of the unconstrained extended pseudo-inverse (the cRIO's T_e form), which also turns
-  a thruster that carries no thrust. The attained force is B(a0 + da) f, not the linearisation.
+- ``qp_azimuth``: rotatable azimuths, two stages per step: each azimuth turns towards the angle
+  of the unconstrained weighted *extended* pseudo-inverse (per thruster (Fx, Fy), tau = T_e u,
+  the cRIO's ``T_e`` / ``T_pinv`` form) by at most alpha_dot_max dt, and never into an ABS
+  forbidden sector when ``forbidden_zones`` is on (the long way round when the short way
+  crosses a sector); then the thrusts at the angles reached by
+  the exact box QP above, forward thrust only (the lab's azimuth driver turns a force into
+  angle and magnitude). A joint linearised QP in (f, d_alpha) (Johansen, Fossen and Berge
+  2004) was tried first: badly conditioned (Q >> W and d_alpha ~ 0.02 rad) it took 2-26
+  active-set iterations and about 1 ms a step here, against the 300 us aim.
 
 Every method: failed thrusters are never commanded (their bounds are [0, 0] and they leave the
 problem), the attained force after the limits is reported with the residual tau - attained.
@@ -53,13 +54,6 @@ def b_matrix(lx_m, ly_m, alpha_rad) -> np.ndarray:
     a = np.asarray(alpha_rad, dtype=float)
     c, s = np.cos(a), np.sin(a)
     return np.vstack([c, s, np.asarray(lx_m) * s - np.asarray(ly_m) * c])
-
-
-def db_dalpha(lx_m, ly_m, alpha_rad) -> np.ndarray:
-    """Column-wise derivative dB/dalpha_i (3 x n) of eq. (1)."""
-    a = np.asarray(alpha_rad, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    return np.vstack([-s, c, np.asarray(lx_m) * c + np.asarray(ly_m) * s])
 
 
 def abs_sector_deg(x_over_d: float) -> float | None:
@@ -92,8 +86,22 @@ def in_sector(alpha_rad: float, sectors) -> bool:
     return any(abs(ssa(alpha_rad - c)) < hw for c, hw in sectors)
 
 
+def _path_blocked(a0: float, d: float, sectors) -> bool:
+    """Whether turning from a0 by d (rad, signed, |d| < 2 pi) meets a sector that a0 is not
+    in."""
+    two_pi = 2.0 * math.pi
+    for cen, hw in sectors:
+        if abs(ssa(a0 - cen)) <= hw:
+            continue
+        oc = ((cen - a0) if d >= 0.0 else (a0 - cen)) % two_pi
+        if oc - hw < abs(d):
+            return True
+    return False
+
+
 # ---------------------------------------------------------------- the box-constrained QP
-def solve_box_qp(H, c, lo, hi, x0=None, *, max_iter: int = 100, tol: float = 1e-12):
+def solve_box_qp(H, c, lo, hi, x0=None, *, cache: dict | None = None, max_iter: int = 100,
+                 tol: float = 1e-12):
     """Exact minimiser of 0.5 x^T H x + c^T x subject to lo <= x <= hi (H positive definite).
 
     Primal active-set method (Nocedal and Wright 2006, Algorithm 16.3) specialised to bounds:
@@ -101,7 +109,9 @@ def solve_box_qp(H, c, lo, hi, x0=None, *, max_iter: int = 100, tol: float = 1e-
     problem; a step that would leave the box stops at the first bound (added to W); at a
     stationary point a bound whose multiplier has the wrong sign leaves W. Strictly convex, so
     it ends in finitely many steps at the KKT point. Variables with lo == hi stay fixed.
-    Returns (x, iterations).
+    ``cache`` (a dict kept by the caller for one constant H) keeps the inverse of H on each
+    free set met. Returns (x, iterations); iterations > max_iter means it stopped early with
+    a feasible x.
     """
     H = np.asarray(H, dtype=float)
     c = np.asarray(c, dtype=float)
@@ -119,42 +129,49 @@ def solve_box_qp(H, c, lo, hi, x0=None, *, max_iter: int = 100, tol: float = 1e-
     at[fixed] = -1
     x[fixed] = lo[fixed]
     scale = max(1.0, float(np.abs(H).max()))
+    inf = np.full(n, np.inf)
     for it in range(1, max_iter + 1):
         free = at == 0
-        if free.any():
-            Hf = H[np.ix_(free, free)]
-            rhs = -(c[free] + H[np.ix_(free, ~free)] @ x[~free])
-            xf = np.linalg.solve(Hf, rhs)
-            p = xf - x[free]
-        else:
-            p = np.zeros(0)
-        if p.size == 0 or np.max(np.abs(p)) <= 1e-15 * (1.0 + np.max(np.abs(x))):
-            g = H @ x + c
-            lam = np.where(at == -1, g, -g)       # >= 0 at the optimum for bound variables
-            lam[(at == 0) | fixed] = 0.0
-            k = int(np.argmin(lam))
-            if lam[k] >= -tol * scale:
-                return x, it
-            at[k] = 0
-            continue
-        idx = np.flatnonzero(free)
-        xF = x[free]
-        t, block, side = 1.0, -1, 0
-        for m, (xi, pi) in enumerate(zip(xF, p)):
-            j = idx[m]
-            if pi < 0.0 and xi + pi < lo[j]:
-                tj = (lo[j] - xi) / pi
-                if tj < t:
-                    t, block, side = tj, j, -1
-            elif pi > 0.0 and xi + pi > hi[j]:
-                tj = (hi[j] - xi) / pi
-                if tj < t:
-                    t, block, side = tj, j, 1
-        x[free] = xF + t * p
-        if block >= 0:
-            at[block] = side
-            x[block] = lo[block] if side < 0 else hi[block]
-    raise RuntimeError(f"box QP did not converge in {max_iter} iterations")
+        key = free.tobytes()
+        entry = cache.get(key) if cache is not None else None
+        if entry is None:
+            fi = np.flatnonzero(free)
+            wi = np.flatnonzero(~free)
+            Hf = H[np.ix_(fi, fi)]
+            entry = (fi, wi, np.linalg.inv(Hf) if len(fi) else Hf, H[np.ix_(fi, wi)])
+            if cache is not None:
+                cache[key] = entry
+        fi, wi, Hinv, Hfw = entry
+        if len(fi):
+            xF = x[fi]
+            p = -(Hinv @ (c[fi] + Hfw @ x[wi])) - xF
+            lof, hif = lo[fi], hi[fi]
+            t_lo = np.divide(lof - xF, p, out=inf[:len(fi)].copy(),
+                             where=(p < 0.0) & (xF + p < lof))
+            t_hi = np.divide(hif - xF, p, out=inf[:len(fi)].copy(),
+                             where=(p > 0.0) & (xF + p > hif))
+            t_all = np.minimum(t_lo, t_hi)
+            m = int(np.argmin(t_all))
+            t = float(t_all[m])
+            if t < 1.0:
+                # a bound blocks the step: go to it, the bound joins the working set
+                x[fi] = xF + t * p
+                j = fi[m]
+                side = -1 if t_lo[m] <= t_hi[m] else 1
+                at[j] = side
+                x[j] = lo[j] if side < 0 else hi[j]
+                continue
+            x[fi] = xF + p                     # the minimiser on this face
+        g = H @ x + c
+        lam = np.where(at == -1, g, -g)           # >= 0 at the optimum for bound variables
+        lam[(at == 0) | fixed] = 0.0
+        k = int(np.argmin(lam))
+        if lam[k] >= -tol * scale:
+            return x, it
+        at[k] = 0
+    # not reached in the tests; x is feasible (every step stays in the box), so it is returned
+    # and the caller reports the residual it leaves
+    return x, max_iter + 1
 
 
 # ---------------------------------------------------------------- the allocator
@@ -196,19 +213,33 @@ class Allocator:
         self.hi = np.where(alive, p.thrust_max_n * self.k_fwd, 0.0)
         rev = 0.0 if config.method == "qp_azimuth" else p.thrust_min_n * self.k_rev
         self.lo = np.where(alive, rev, 0.0)
+        self._hi_l, self._lo_l = self.hi.tolist(), self.lo.tolist()
+        self._alive_l = alive.tolist()
+        self._inv_fwd = 1.0 / self.k_fwd if self.k_fwd > 0.0 else 0.0
+        self._inv_rev = 1.0 / self.k_rev if self.k_rev > 0.0 else 0.0
         self.sectors = forbidden_sectors(th) if config.forbidden_zones else [[]] * N_THRUSTERS
         self.alpha = (self.delta.copy() if alpha_rad is None
                       else np.asarray(alpha_rad, dtype=float).copy())
         self.f = np.zeros(N_THRUSTERS)
         self._B = b_matrix(self.lx, self.ly, self.delta)
         self._pinv_cache: dict = {}
-        self._P_alive = self._pinv(tuple(np.flatnonzero(alive)))
-        self._H_fixed = None
+        idx = np.flatnonzero(alive)
+        self._idx = idx
+        self._P_full = np.zeros((N_THRUSTERS, 3))
+        self._P_full[idx] = self._pinv(tuple(idx.tolist()))
+        self._qp_cache: dict = {}
         if config.method == "qp":
-            idx = np.flatnonzero(alive)
             B = self._B[:, idx]
-            self._qp_idx = idx
             self._H_fixed = np.diag(self.W[idx]) + B.T @ (self.Q[:, None] * B)
+            self._BtQ = B.T * self.Q[None, :]
+        if config.method == "qp_azimuth":
+            n = len(idx)
+            Te = np.zeros((3, 2 * n))
+            for k, i in enumerate(idx):
+                Te[:, 2 * k] = (1.0, 0.0, -self.ly[i])
+                Te[:, 2 * k + 1] = (0.0, 1.0, self.lx[i])
+            wi = np.repeat(1.0 / np.sqrt(self.W[idx]), 2)
+            self._Te_pinv = wi[:, None] * np.linalg.pinv(Te * wi[None, :])
 
     # -- pinv --------------------------------------------------------------------------
     def _pinv(self, idx: tuple) -> np.ndarray:
@@ -226,118 +257,114 @@ class Allocator:
         return P
 
     def _alloc_pinv(self, tau):
-        lo, hi = self.lo, self.hi
-        free = [i for i in range(N_THRUSTERS) if self.alive[i]]
-        f = np.zeros(N_THRUSTERS)
-        f[free] = self._P_alive @ tau
-        if np.all(f <= hi + 1e-12) and np.all(f >= lo - 1e-12):
+        lo, hi = self._lo_l, self._hi_l
+        f = self._P_full @ tau
+        fl = f.tolist()
+        if all(lo[i] - 1e-12 <= fl[i] <= hi[i] + 1e-12 for i in range(N_THRUSTERS)):
             return f, 1
         mode = self.config.saturation
         if mode == "clip":
-            return np.clip(f, lo, hi), 1
+            return np.clip(f, self.lo, self.hi), 1
         if mode == "scale":
             s = 1.0
-            for i in free:
-                if f[i] > hi[i]:
-                    s = max(s, f[i] / hi[i])
-                elif f[i] < lo[i]:
-                    s = max(s, f[i] / lo[i])
+            for i in range(N_THRUSTERS):
+                if fl[i] > hi[i]:
+                    s = max(s, fl[i] / hi[i])
+                elif fl[i] < lo[i]:
+                    s = max(s, fl[i] / lo[i])
             return f / s, 1
         # redistribute: fix the thrusters beyond their bounds, re-solve the rest
+        free = [i for i in range(N_THRUSTERS) if self._alive_l[i]]
         fixed = np.zeros(N_THRUSTERS)
         it = 1
         while True:
-            over = [i for i in free if f[i] > hi[i] + 1e-12 or f[i] < lo[i] - 1e-12]
+            over = [i for i in free if fl[i] > hi[i] + 1e-12 or fl[i] < lo[i] - 1e-12]
             if not over:
                 break
             for i in over:
-                fixed[i] = hi[i] if f[i] > hi[i] else lo[i]
+                fixed[i] = hi[i] if fl[i] > hi[i] else lo[i]
                 free.remove(i)
             it += 1
             f = fixed.copy()
             if not free:
                 break
-            rest = tau - self._B[:, [i for i in range(N_THRUSTERS) if i not in free]] @ \
-                fixed[[i for i in range(N_THRUSTERS) if i not in free]]
-            f[free] = self._pinv(tuple(free)) @ rest
-        return np.clip(f, lo, hi), it
+            f[free] = self._pinv(tuple(free)) @ (tau - self._B @ fixed)
+            fl = f.tolist()
+        return np.clip(f, self.lo, self.hi), it
 
     # -- qp (fixed angles) ------------------------------------------------------------------
     def _alloc_qp(self, tau):
-        idx = self._qp_idx
-        B = self._B[:, idx]
-        c = -(B.T @ (self.Q * tau))
-        x, it = solve_box_qp(self._H_fixed, c, self.lo[idx], self.hi[idx], self.f[idx])
+        idx = self._idx
+        x, it = solve_box_qp(self._H_fixed, -(self._BtQ @ tau), self.lo[idx], self.hi[idx],
+                             self.f[idx], cache=self._qp_cache)
         f = np.zeros(N_THRUSTERS)
         f[idx] = x
         return f, it
 
     # -- qp with rotatable azimuths -----------------------------------------------------------
-    def _extended_angles(self, tau):
+    def _extended_angles(self, tau, a0):
         """Azimuths of the unconstrained weighted extended pseudo-inverse: per live thruster
-        (Fx, Fy) of least weighted size with sum = tau (the cRIO's T_e form)."""
-        idx = np.flatnonzero(self.alive)
-        n = len(idx)
-        Te = np.zeros((3, 2 * n))
-        for k, i in enumerate(idx):
-            Te[:, 2 * k] = (1.0, 0.0, -self.ly[i])
-            Te[:, 2 * k + 1] = (0.0, 1.0, self.lx[i])
-        wi = np.repeat(1.0 / np.sqrt(self.W[idx]), 2)
-        u = wi * (np.linalg.pinv(Te * wi[None, :]) @ tau)
-        target = self.alpha.copy()
-        for k, i in enumerate(idx):
-            fx, fy = u[2 * k], u[2 * k + 1]
-            if math.hypot(fx, fy) > 1e-9:
-                target[i] = math.atan2(fy, fx)
-        return target
+        (Fx, Fy) of least weighted size with sum = tau (the cRIO's T_e form); a thruster given
+        no force keeps its angle."""
+        u = (self._Te_pinv @ tau).reshape(-1, 2)
+        mag = np.hypot(u[:, 0], u[:, 1])
+        return np.where(mag > 1e-9, np.arctan2(u[:, 1], u[:, 0]), a0)
 
     def _alloc_qp_azimuth(self, tau):
+        """Rotatable azimuths in two stages: (1) each azimuth turns towards the angle of the
+        unconstrained extended pseudo-inverse, at most alpha_dot_max dt, never into an ABS
+        sector; (2) the thrusts at the angles reached by the exact box QP (forward only)."""
         cfg = self.config
-        idx = np.flatnonzero(self.alive)
-        n = len(idx)
+        idx = self._idx
         a0 = self.alpha[idx]
-        B = b_matrix(self.lx[idx], self.ly[idx], a0)
-        J = db_dalpha(self.lx[idx], self.ly[idx], a0) * self.f[idx][None, :]
-        A = np.hstack([B, J])                                # tau ~ A [f; da]
-        omega = max(cfg.azimuth_weight, 1e-3)
-        H = A.T @ (self.Q[:, None] * A)
-        H[:n, :n] += np.diag(self.W[idx])
-        H[n:, n:] += omega * np.eye(n)
-        pull = np.array([ssa(t - a) for t, a in zip(self._extended_angles(tau)[idx], a0)])
-        c = -(A.T @ (self.Q * tau))
-        c[n:] -= omega * pull
         step = cfg.thrusters.propeller.alpha_dot_max_rad_s * cfg.dt_s
-        dlo, dhi = np.full(n, -step), np.full(n, step)
-        for k, i in enumerate(idx):
-            for cen, hw in self.sectors[i]:
-                dc = ssa(cen - a0[k])
-                if abs(dc) <= hw:
-                    continue                      # inside already: free to leave
-                # a margin of 1e-9 rad: rounding never puts an azimuth on the inside
-                if dc > 0.0:
-                    dhi[k] = min(dhi[k], dc - hw - 1e-9)
-                else:
-                    dlo[k] = max(dlo[k], dc + hw + 1e-9)
-            dhi[k] = max(dhi[k], 0.0)
-            dlo[k] = min(dlo[k], 0.0)
-        lo = np.concatenate([self.lo[idx], dlo])
-        hi = np.concatenate([self.hi[idx], dhi])
-        x0 = np.concatenate([self.f[idx], np.zeros(n)])
-        x, it = solve_box_qp(H, c, lo, hi, x0)
+        d = ssa(self._extended_angles(tau, a0) - a0)
+        if cfg.forbidden_zones:
+            dl = d.tolist()
+            a0l = a0.tolist()
+            for k, i in enumerate(idx.tolist()):
+                secs = self.sectors[i]
+                if secs and _path_blocked(a0l[k], dl[k], secs):
+                    # the short way crosses a sector: the long way round, when it is clear
+                    other = dl[k] - math.copysign(2.0 * math.pi, dl[k])
+                    if not _path_blocked(a0l[k], other, secs):
+                        dl[k] = other
+                dk = min(max(dl[k], -step), step)
+                for cen, hw in secs:
+                    dc = ssa(cen - a0l[k])
+                    if abs(dc) <= hw:
+                        continue                  # inside already: free to leave
+                    # stop 1e-9 rad short of the edge: rounding never puts it inside
+                    if dc > 0.0 and dk > dc - hw - 1e-9:
+                        dk = max(0.0, dc - hw - 1e-9)
+                    elif dc < 0.0 and dk < dc + hw + 1e-9:
+                        dk = min(0.0, dc + hw + 1e-9)
+                dl[k] = dk
+            d = np.array(dl)
+        else:
+            d = np.clip(d, -step, step)
+        a = ssa(a0 + d)
+        c, s = np.cos(a), np.sin(a)
+        B = np.vstack([c, s, self.lx[idx] * s - self.ly[idx] * c])
+        BtQ = B.T * self.Q[None, :]
+        H = BtQ @ B
+        H[np.diag_indices_from(H)] += self.W[idx]
+        x, it = solve_box_qp(H, -(BtQ @ tau), self.lo[idx], self.hi[idx], self.f[idx])
         f = np.zeros(N_THRUSTERS)
-        f[idx] = x[:n]
+        f[idx] = x
         alpha = self.alpha.copy()
-        alpha[idx] = [ssa(a + d) for a, d in zip(a0, x[n:])]
+        alpha[idx] = a
         self.alpha = alpha
         return f, it
 
     # -- the public step ------------------------------------------------------------------
     def allocate(self, tau_body) -> Allocation:
         """Allocate the generalized force ``tau_body`` = [X, Y, N] (body frame)."""
-        tau = np.asarray(tau_body, dtype=float).reshape(3)
-        if not np.all(np.isfinite(tau)):
-            raise ValueError(f"non-finite force {tuple(tau)} refused; expected finite "
+        tx, ty, tn = (float(v) for v in tau_body)
+        if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tn)):
+            raise ValueError(f"non-finite force {(tx, ty, tn)} refused; expected finite "
                              "[X, Y, N]")
+        tau = np.array((tx, ty, tn))
         method = self.config.method
         if method == "pinv":
             f, it = self._alloc_pinv(tau)
@@ -345,18 +372,20 @@ class Allocator:
             f, it = self._alloc_qp(tau)
         else:
             f, it = self._alloc_qp_azimuth(tau)
-        f[~self.alive] = 0.0
+        if self.failed:
+            f[~self.alive] = 0.0
         self.f = f
         B = self._B if method != "qp_azimuth" else b_matrix(self.lx, self.ly, self.alpha)
-        att = B @ f
-        cmd = np.where(f >= 0.0, f / self.k_fwd if self.k_fwd > 0 else 0.0,
-                       f / self.k_rev if self.k_rev > 0 else 0.0)
+        ax, ay, an = (B @ f).tolist()
+        fl = f.tolist()
+        hi, lo, alive = self._hi_l, self._lo_l, self._alive_l
+        kf, kr = self._inv_fwd, self._inv_rev
+        cmd = tuple(v * kf if v >= 0.0 else v * kr for v in fl)
         tol = 1e-9
-        sat = tuple(bool(self.alive[i] and (f[i] >= self.hi[i] - tol or
-                                            (self.lo[i] < 0.0 and f[i] <= self.lo[i] + tol)))
+        sat = tuple(alive[i] and (fl[i] >= hi[i] - tol or (lo[i] < 0.0 and fl[i] <= lo[i] + tol))
                     for i in range(N_THRUSTERS))
-        return Allocation(tuple(f.tolist()), tuple(cmd.tolist()), tuple(self.alpha.tolist()),
-                          tuple(att.tolist()), tuple((tau - att).tolist()), sat, it)
+        return Allocation(tuple(fl), cmd, tuple(self.alpha.tolist()), (ax, ay, an),
+                          (tx - ax, ty - ay, tn - an), sat, it)
 
     def reset(self, alpha_rad=None):
         self.alpha = self.delta.copy() if alpha_rad is None else np.asarray(alpha_rad, float)
@@ -374,5 +403,5 @@ def max_force(config: AllocatorConfig, dof: int, sign: float = 1.0) -> np.ndarra
     return np.asarray(Allocator(cfg).allocate(tau).tau_attained)
 
 
-__all__ = ["Allocation", "Allocator", "abs_sector_deg", "b_matrix", "db_dalpha",
+__all__ = ["Allocation", "Allocator", "abs_sector_deg", "b_matrix",
            "forbidden_sectors", "in_sector", "max_force", "solve_box_qp"]

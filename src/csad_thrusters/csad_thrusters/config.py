@@ -212,8 +212,6 @@ class AllocatorConfig:
                            hi=1e6)
     residual_weights: tuple = param((1e6, 1e6, 1e6), "QP weights Q of the force error "
                                     "(tau - B f)^T Q (tau - B f), [X, Y, N]", lo=1.0, hi=1e9)
-    azimuth_weight: float = param(1.0, "qp_azimuth: weight of the azimuth step (per rad^2)",
-                                  lo=0.0, hi=1e6)
     failed: tuple = param((), "failed thrusters (numbers 1..6): never commanded, the "
                           "allocation reconfigured", length=None)
     forbidden_zones: bool = param(True, "qp_azimuth: keep azimuths out of the ABS sectors")
