@@ -5,10 +5,13 @@
 #   scripts/run_4corner.sh [--controller npnv|nplv|l1|ii] [--handling none|mrs|cg|mrs+cg]
 #                          [--profile NAME|FILE] [--seed N] [--realtime] [--out DIR]
 #                          [--timeout S] [--no-plots] [--hosts SHORE_NS,VESSEL_NS]
+#                          [--live] [--live-port P]
 #
 # --hosts splits the graph across two network namespaces (scripts/netns.sh up makes them): the
 # plant, guidance, metrics and recorder on the shore, the estimator and controller on the vessel;
-# DDS crosses between them over UDP with subnet discovery.
+# DDS crosses between them over UDP with subnet discovery. --live also starts the live view
+# (`ros2 run csad_metrics live`, for the Foxglove app; port 8765, or P, 0 = any free one) and
+# prints its address.
 # Leaves a run directory (default runs/<date>_<controller>_<handling>) with bag/ (rosbag2, MCAP),
 # summary.json, metrics.csv, logs/ and the plots; prints the metrics table.
 # Exit: 0 done, 1 a node died or no result in time, 2 bad arguments or a busy domain,
@@ -25,12 +28,14 @@ OUT=""
 TIMEOUT=1800
 PLOTS=1
 HOSTS=""
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+LIVE=0
+LIVE_PORT=8765
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
 die() { echo "run_4corner: $*" >&2; exit 2; }
 need_value() { [ "$2" -ge 2 ] || { echo "run_4corner: option $1 needs a value" >&2; usage >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --controller|--handling|--profile|--seed|--out|--timeout|--hosts) need_value "$1" $# ;;
+    --controller|--handling|--profile|--seed|--out|--timeout|--hosts|--live-port) need_value "$1" $# ;;
   esac
   case "$1" in
     --controller) CONTROLLER="$2"; shift 2 ;;
@@ -42,6 +47,8 @@ while [ $# -gt 0 ]; do
     --timeout) TIMEOUT="$2"; shift 2 ;;
     --no-plots) PLOTS=0; shift ;;
     --hosts) HOSTS="$2"; shift 2 ;;
+    --live) LIVE=1; shift ;;
+    --live-port) LIVE=1; LIVE_PORT="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "run_4corner: unknown argument '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -51,6 +58,7 @@ case "$HANDLING" in none|mrs|cg|mrs+cg) ;; *) die "unknown handling '$HANDLING';
 [[ "$TIMEOUT" =~ ^[0-9]+$ ]] && [ "$TIMEOUT" -gt 0 ] \
   || die "--timeout '$TIMEOUT': expected a positive whole number of seconds"
 [ -z "$SEED" ] || [[ "$SEED" =~ ^[0-9]+$ ]] || die "--seed '$SEED': expected a whole number >= 0"
+[[ "$LIVE_PORT" =~ ^[0-9]+$ ]] && [ "$LIVE_PORT" -le 65535 ] || die "--live-port '$LIVE_PORT': expected a port number 0..65535"
 
 CSAD_SETUP_QUIET=${CSAD_SETUP_QUIET:-1} bash "$ROOT/scripts/setup.sh"
 set +u
@@ -87,6 +95,10 @@ case "$PROFILE" in
     [ -f "$PFILE" ] || die "unknown profile '$PROFILE'; expected one of $(cd "$ROOT/config/profiles" && ls -- *.yaml | sed 's/\.yaml$//' | paste -sd' ' | sed 's/ /, /g') or a .yaml file" ;;
 esac
 FEEDBACK=$(python "$HELP" profile "$PFILE") || exit 2
+if [ "$LIVE" = 1 ]; then
+  LIVE_CHECK=$(ros2 run csad_metrics live --help 2>&1 >/dev/null) \
+    || die "--live: cannot start the live view (ros2 run csad_metrics live): $(echo "$LIVE_CHECK" | tail -1)"
+fi
 
 # A ROS domain of our own, its ports below the ephemeral range, and no other graph on it
 if [ -n "${ROS_DOMAIN_ID:-}" ]; then
@@ -144,7 +156,7 @@ start() {  # name, then the ros2 run arguments
   PIDS[$name]=$!
 }
 stop_all() {
-  local order=(plant estimator controller guidance metrics recorder)
+  local order=(plant estimator controller guidance metrics recorder live)
   [ -n "${PIDS[plant]:-}" ] && kill -INT -- "-${PIDS[plant]}" 2>/dev/null && sleep 0.5
   for n in "${order[@]}"; do
     [ -n "${PIDS[$n]:-}" ] && kill -INT -- "-${PIDS[$n]}" 2>/dev/null || true
@@ -174,6 +186,21 @@ start controller csad_control controller --ros-args "${NS[@]}" "${COMMON[@]}" "$
 if [ "$FEEDBACK" = estimator ]; then
   start estimator csad_estimator estimator --ros-args "${NS[@]}" "${COMMON[@]}"
 fi
+if [ "$LIVE" = 1 ]; then
+  start live csad_metrics live --port "$LIVE_PORT" --ros-args -p "use_sim_time:=$SIM"
+  t_live=$(( $(date +%s) + 30 ))
+  ADDR=""
+  while [ -z "$ADDR" ] && [ "$(date +%s)" -lt "$t_live" ] && kill -0 "${PIDS[live]}" 2>/dev/null; do
+    ADDR=$(grep -m1 -o 'ws://[^ ]*' "$RUN/logs/live.log" 2>/dev/null || true)
+    [ -n "$ADDR" ] || sleep 0.2
+  done
+  if [ -n "$ADDR" ]; then
+    echo "live view: $ADDR ($(grep -m1 '^live: ' "$RUN/logs/live.log" | sed 's/^live: [^ ]* //'))"
+  else
+    echo "run_4corner: the live view did not report an address; the last lines of $RUN/logs/live.log:" >&2
+    tail -5 "$RUN/logs/live.log" >&2 || true
+  fi
+fi
 sleep 1
 start plant csad_plant plant --ros-args "${NS[@]}" --params-file "$PFILE" "${PLANT_EXTRA[@]}"
 
@@ -181,7 +208,14 @@ t0=$(date +%s)
 last=""
 while [ ! -f "$RUN/summary.json" ]; do
   for n in "${!PIDS[@]}"; do
-    if ! kill -0 "${PIDS[$n]}" 2>/dev/null; then DIED="$n"; break; fi
+    if ! kill -0 "${PIDS[$n]}" 2>/dev/null; then
+      if [ "$n" = live ]; then   # the view is not the test: say so, go on
+        echo "run_4corner: the live view ended; the last lines of $RUN/logs/live.log:" >&2
+        tail -5 "$RUN/logs/live.log" >&2 || true
+        unset 'PIDS[live]'; continue
+      fi
+      DIED="$n"; break
+    fi
   done
   if [ -n "$DIED" ]; then
     echo "run_4corner: node '$DIED' died; the last lines of its log ($RUN/logs/$DIED.log):" >&2

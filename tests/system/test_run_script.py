@@ -194,7 +194,8 @@ def test_shared_memory_of_killed_nodes_is_removed_and_live_ones_kept():
         assert dead.stdout.readline().strip() == "up"
         assert live.stdout.readline().strip() == "up"
         time.sleep(2.5)          # older than the cleaner's minimum age
-        own = _owned_segments(dead.pid)
+        # its participant's segments (a port segment can be taken over by a live process)
+        own = {f for f in _owned_segments(dead.pid) if not f.startswith("fastrtps_port")}
         theirs = _owned_segments(live.pid)
         assert own and theirs, "no segment of their own (is SHM off?)"
         dead.send_signal(signal.SIGKILL)
@@ -213,3 +214,18 @@ def test_shared_memory_of_killed_nodes_is_removed_and_live_ones_kept():
             if p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+@pytest.mark.ros
+def test_live_starts_the_view_and_prints_its_address(tmp_path):
+    pfile = short_profile(tmp_path / "short.yaml")
+    out = tmp_path / "run"
+    r = run_script("--profile", str(pfile), "--out", str(out), "--no-plots", "--live-port",
+                   "0", timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    m = re.search(r"^live view: ws://127\.0\.0\.1:(\d+) ", r.stdout, re.M)
+    assert m and int(m.group(1)) > 0, r.stdout
+    assert "live: ws://127.0.0.1:" in (out / "logs" / "live.log").read_text()
+    assert "agrees with the live summary" in r.stdout
+    r = run_script("--live-port", "x")
+    assert r.returncode == 2 and "--live-port 'x'" in r.stderr
