@@ -12,7 +12,8 @@ from csad_model.config import ConfigError, build
 from csad_thrusters.allocation import b_matrix
 from csad_thrusters.config import (LX_M, LY_M, FailureConfig, LossConfig, PropellerConfig,
                                    ThrusterModelConfig, ThrusterSetConfig)
-from csad_thrusters.dynamics import ThrusterModel, command_from_wrench
+from csad_thrusters.dynamics import (ThrusterModel, command_from_wrench,
+                                    failed_for_allocation, status_values)
 from csad_thrusters.topspeed import MEASURED, top_speed
 
 RNG = np.random.default_rng(23)
@@ -233,3 +234,16 @@ def test_measured_top_speeds_through_allocation_and_thrusters(dof):
     if dof < 2:
         others = [abs(nu[i]) for i in range(2) if i != dof] + [abs(nu[2])]
         assert max(others) < 0.05 * MEASURED[dof]
+
+
+def test_failures_reported_for_the_allocator():
+    """Lost and ignoring thrusters leave the allocation; stuck and reduced ones stay. The
+    status values round-trip through the allocator node's parser."""
+    from csad_common import diagnostics as dg
+    from csad_thrusters.node import parse_failed
+    m = _model(azimuth="rotatable", scripted=(1, 2, 0.0, 0.0, 0.0, 2, 3, 0.0, 0.0, 0.0,
+                                              3, 4, 0.0, 0.0, 0.5, 4, 6, 0.0, 0.0, 0.0))
+    out = m.step(DT)
+    assert failed_for_allocation(out.active) == (2, 6)
+    st = dg.status("csad/thrusters", dg.WARN, "failures", status_values(out))
+    assert parse_failed(dg.values_of(st)["failed"]) == (2, 6)

@@ -80,6 +80,25 @@ def command_from_wrench(force_x: float, force_y: float, delta_rad: float,
     return force_x * math.cos(delta_rad) + force_y * math.sin(delta_rad), delta_rad
 
 
+def failed_for_allocation(active) -> tuple:
+    """Thruster numbers (1..6) an allocator should leave out: lost, or ignoring its commands
+    (its thrust is not the allocator's to choose). A stuck azimuth (fixed angles: nothing to
+    turn) and a reduced thrust keep their thruster in the allocation."""
+    return tuple(sorted({f.thruster + 1 for f in active if f.kind in ("lost", "ignore")}))
+
+
+def status_values(out: "ThrusterOutput") -> dict:
+    """The values of the ``csad/thrusters`` status on /diagnostics (the allocator node reads
+    ``failed``): failed thrusters and every active failure, per thruster thrust, speed, angle."""
+    vals = {"failed": list(failed_for_allocation(out.active)),
+            "failures": [f"{f.kind}:{f.thruster + 1}" for f in out.active]}
+    for i in range(N_THRUSTERS):
+        vals[f"thrust_n.{i + 1}"] = out.thrust_n[i]
+        vals[f"n_rps.{i + 1}"] = out.n_rps[i]
+        vals[f"alpha_rad.{i + 1}"] = out.alpha_rad[i]
+    return vals
+
+
 class ThrusterModel:
     """The six azimuths with their dynamics, losses and failures (module docstring)."""
 
@@ -214,4 +233,5 @@ class ThrusterModel:
                               tuple(power), tuple(active), started, ended)
 
 
-__all__ = ["Failure", "KINDS", "ThrusterModel", "ThrusterOutput", "command_from_wrench"]
+__all__ = ["Failure", "KINDS", "ThrusterModel", "ThrusterOutput", "command_from_wrench",
+           "failed_for_allocation", "status_values"]
