@@ -12,7 +12,8 @@ from csad_common.bag import BagWriter
 ap = argparse.ArgumentParser()
 ap.add_argument("--chunks", type=int, default=2400, help="2400 chunks = 10 min of recording")
 args = ap.parse_args()
-w = BagWriter(Path(tempfile.mkdtemp()) / "bag", flush_period_s=1e9)   # flush by hand below
+w = BagWriter(Path(tempfile.mkdtemp()) / "bag", flush_period_s=1e9,  # flush by hand below
+              split_s=None)                 # one file: its index grows with each chunk
 topics = {"/csad/qualisys/pose": "geometry_msgs/msg/PoseStamped",
           "/csad/state/estimate": "nav_msgs/msg/Odometry",
           "/csad/control/tau": "geometry_msgs/msg/WrenchStamped"}
