@@ -38,12 +38,16 @@ class EstimatorConfig:
                                   lo=0, hi=10000)
     identical_tol: float = param(1e-8, "two samples are identical below this in every DOF",
                                  lo=0.0, hi=1e-3)
-    bandwidth_rad_s: tuple = param((8.0, 4.0, 8.0), "thesis filter: bandwidth omega of the "
+    bandwidth_rad_s: tuple = param((4.0, 2.0, 4.0), "thesis filter: bandwidth omega of the "
                                    "per-capture tracking filter per DOF, surge/x, sway/y, yaw "
                                    "(both poles at -omega; rad/s): the velocity noise grows as "
                                    "omega^1.5, the response to a change of acceleration takes "
                                    "about 1.5 / omega s; y is the noisiest axis of the 2017 logs",
                                    lo=0.05, hi=100.0)
+    tracking_order: int = param(3, "thesis filter: 2 = pose and velocity (alpha-beta), 3 = "
+                                "with an acceleration state as well (alpha-beta-gamma: no "
+                                "velocity lag under a constant acceleration, more noise)",
+                                lo=2, hi=3)
     a: float = param(0.3, "plain filter: position smoothing a of eq. (4.4) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
     b: float = param(0.05, "plain filter: derivative smoothing b of eq. (4.6) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
     accel_limit: tuple = param((0.0011, 0.000454, 0.00071), "largest velocity change per "

@@ -489,6 +489,7 @@ class DerivativeFilter(PoseEstimator):
         self._since_capture = 0.0         # time since the last capture the filter used
         self._gains_h, self._gains = None, None
         self._offset = (0.0, 0.0, 0.0)    # published minus filtered pose after a recovery
+        self._acc = (0.0, 0.0, 0.0)       # NED acceleration state (tracking_order 3)
 
     def _start(self, eta):
         self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
@@ -497,11 +498,11 @@ class DerivativeFilter(PoseEstimator):
 
     def _get_state(self):
         return (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture,
-                self._offset)
+                self._offset, self._acc)
 
     def _set_state(self, s):
         (self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u, self._since_capture,
-         self._offset) = s
+         self._offset, self._acc) = s
 
     def _update(self, dt, m, new_capture):
         if self.config.kind == "plain":
@@ -520,17 +521,21 @@ class DerivativeFilter(PoseEstimator):
         The thesis' (4.4)-(4.7) smooth the pose and differentiate it at every 100 Hz sample,
         held repeats included: their bandwidth in time depends on the capture rate (a hold of 5
         samples at 20 Hz is differentiated as a step), and the velocity lags by the time
-        constants of the two smoothings (about 0.2 s). Here the same two states, the filtered
-        pose eta_f and its NED derivative d(eta_f), form a critically damped tracking filter
-        (alpha-beta) updated with each new capture only:
+        constants of the two smoothings (about 0.2 s). Here the filtered pose eta_f, its NED
+        derivative d(eta_f) and (``tracking_order`` 3, the default) its NED acceleration form a
+        tracking filter (alpha-beta-gamma) updated with each new capture only:
 
-            predicted:  eta_f- = eta_f + h d(eta_f)
+            predicted:  eta_f- = eta_f + h d(eta_f) + h^2/2 dd(eta_f),  d(eta_f)- = ...
             innovation: y~ = y - eta_f-            (heading unwrapped)
-            eta_f = eta_f- + alpha y~,   d(eta_f) = d(eta_f) + (beta / h) y~
+            eta_f = eta_f- + alpha y~,  d(eta_f) = d(eta_f)- + (beta / h) y~,
+            dd(eta_f) = dd(eta_f) + (2 gamma / h^2) y~
 
-        with both poles at exp(-omega h): alpha = 1 - p^2, beta = (1 - p)^2, p = exp(-omega h),
-        omega = ``bandwidth_rad_s`` (per DOF of eta_f: x, y, psi). The poles are fixed in continuous time, so the filter is
-        the same at any capture rate; it follows a constant acceleration without a velocity lag.
+        with all poles at q = exp(-omega h): alpha = 1 - q^3, gamma = (1 - q)^3 / 2, beta = 2 -
+        3 q + q^3 - gamma (order 2: alpha = 1 - q^2, beta = (1 - q)^2, no acceleration), omega =
+        ``bandwidth_rad_s`` per DOF of eta_f (x, y, psi). The poles are fixed in continuous
+        time, so the filter is the same at any capture rate; with the acceleration state the
+        velocity does not lag behind a constant acceleration (the thesis filter lags by about
+        0.2 s, the order-2 filter by 2 / omega).
         nu^ = R(psi_f)^T d(eta_f) (4.7), limited by Table 4.3 per 100 Hz sample (h rate_hz of
         them per capture); the published velocity is slewed at the per-sample limit in between
         (``_estimate``)."""
@@ -542,16 +547,24 @@ class DerivativeFilter(PoseEstimator):
             self._gains_h = h
             gains = []
             for w in cfg.bandwidth_rad_s:
-                pole = math.exp(-w * h)
-                gains.append((1.0 - pole * pole, (1.0 - pole) * (1.0 - pole) / h))
+                q = math.exp(-w * h)
+                if cfg.tracking_order == 3:
+                    g = (1.0 - q) ** 3 / 2.0
+                    gains.append((1.0 - q ** 3, (2.0 - 3.0 * q + q ** 3 - g) / h,
+                                  2.0 * g / (h * h)))
+                else:
+                    gains.append((1.0 - q * q, (1.0 - q) * (1.0 - q) / h, 0.0))
             self._gains = gains
-        (a0, k0), (a1, k1), (a2, k2) = self._gains
+        (a0, k0, j0), (a1, k1, j1), (a2, k2, j2) = self._gains
         f0, f1, f2 = self.eta_f
         g0, g1, g2 = self.deta_f
-        p = (f0 + h * g0, f1 + h * g1, f2 + h * g2)
+        c0, c1, c2 = self._acc
+        hh = 0.5 * h * h
+        p = (f0 + h * g0 + hh * c0, f1 + h * g1 + hh * c1, f2 + h * g2 + hh * c2)
         e = (m[0] - p[0], m[1] - p[1], m[2] - p[2])
         ef = (p[0] + a0 * e[0], p[1] + a1 * e[1], p[2] + a2 * e[2])
-        d = (g0 + k0 * e[0], g1 + k1 * e[1], g2 + k2 * e[2])
+        d = (g0 + h * c0 + k0 * e[0], g1 + h * c1 + k1 * e[1], g2 + h * c2 + k2 * e[2])
+        self._acc = (c0 + j0 * e[0], c1 + j1 * e[1], c2 + j2 * e[2])
         psi = ef[2]
         c, s = math.cos(psi), math.sin(psi)
         nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                   # (4.7)
@@ -617,6 +630,7 @@ class DerivativeFilter(PoseEstimator):
         self.deta_f = (c * u - s * v, s * u + c * v, r)
         self._since_capture = 0.0
         self._offset = (0.0, 0.0, 0.0)
+        self._acc = (0.0, 0.0, 0.0)
 
     def _reinit_at(self, sample_u):
         """(4.10)-(4.11) with the filter restarted at the measurement: d(eta_f) = R(psi^) nu^
@@ -631,6 +645,7 @@ class DerivativeFilter(PoseEstimator):
         c, s = math.cos(p), math.sin(p)
         u, v, r = self.nu_hat
         self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], e[2] - sample_u[2])
+        self._acc = (0.0, 0.0, 0.0)
         self.eta_f = tuple(sample_u)
         self.deta_f = (c * u - s * v, s * u + c * v, r)
         self._since_capture = 0.0
