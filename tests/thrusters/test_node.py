@@ -16,6 +16,7 @@ def test_allocator_node_end_to_end(ros):
     from diagnostic_msgs.msg import DiagnosticArray
     from geometry_msgs.msg import Wrench, WrenchStamped
     from rclpy.parameter import Parameter
+    from sensor_msgs.msg import JointState
 
     from csad_common import diagnostics as dg
     from csad_common.msgs import ns_to_stamp, stamp_to_ns, wrench_msg, wrench_to_tau
@@ -23,6 +24,7 @@ def test_allocator_node_end_to_end(ros):
     from csad_common.spin import make_executor
     from csad_thrusters.allocation import b_matrix
     from csad_thrusters.config import LX_M, LY_M, NAMES, ThrusterSetConfig
+    from csad_thrusters.msgs import command_from_msg
     from csad_thrusters.node import AllocatorNode
 
     node = AllocatorNode(namespace="/csad")
@@ -33,8 +35,9 @@ def test_allocator_node_end_to_end(ros):
     for n in NAMES:
         io.create_subscription(Wrench, f"/csad/thruster/{n}/command",
                                lambda m, n=n: cmds[n].append(m), DATA)
-    attained, diags = [], []
+    attained, diags, joint = [], [], []
     io.create_subscription(WrenchStamped, "control/tau_attained", attained.append, DATA)
+    io.create_subscription(JointState, "thrusters/command", joint.append, DATA)
     io.create_subscription(DiagnosticArray, "/diagnostics", diags.append, DIAG)
     ex = make_executor()
     for n in (node, io):
@@ -75,6 +78,12 @@ def test_allocator_node_end_to_end(ros):
     B = b_matrix(LX_M, LY_M, delta)
     assert B @ f == pytest.approx(tau, abs=1e-9)
     assert wrench_to_tau(attained[0]) == pytest.approx(tau, abs=1e-9)
+    # the stamped all-six message carries the same commands
+    assert spin_until(lambda: len(joint) == 1)
+    assert stamp_to_ns(joint[0].header.stamp) == ns
+    thrust, alpha = command_from_msg(joint[0])
+    assert alpha == pytest.approx(list(delta))
+    assert np.array(thrust) * k == pytest.approx(f, abs=1e-12)
 
     # 2. thruster 1 failed by parameter: zero command, the others still give the force
     # a double array (an empty list has no type in ROS 2: declared DOUBLE_ARRAY)
@@ -140,3 +149,26 @@ def test_parse_failed_lists():
     assert parse_failed("5,2,2") == (2, 5)
     assert parse_failed("") == ()
     assert parse_failed("[0, 7, 3]") == (3,)
+
+
+def test_thruster_command_message_round_trip_and_refusals():
+    from csad_common.msgs import s_to_stamp
+    from csad_thrusters.msgs import command_from_msg, command_msg, state_msg
+    m = command_msg([0.1, 0.2, 0.3, 0.4, 0.5, 0.6], [1.0, -0.5, 0.0, 0.2, 0.3, 1.5],
+                    s_to_stamp(2.5))
+    # the order of joints in a message is its own: shuffled, read back by name
+    order = [3, 0, 5, 1, 4, 2]
+    m.name = [m.name[i] for i in order]
+    m.position = [m.position[i] for i in order]
+    m.effort = [m.effort[i] for i in order]
+    thrust, alpha = command_from_msg(m)
+    assert alpha == pytest.approx([0.1, 0.2, 0.3, 0.4, 0.5, 0.6])
+    assert thrust == pytest.approx([1.0, -0.5, 0.0, 0.2, 0.3, 1.5])
+    m.name = m.name[:5]
+    with pytest.raises(ValueError, match="missing bow_port"):
+        command_from_msg(m)
+    m = command_msg([0.0] * 6, [math.nan] + [0.0] * 5, s_to_stamp(0.0))
+    with pytest.raises(ValueError, match="non-finite"):
+        command_from_msg(m)
+    s = state_msg([0.0] * 6, [10.0] * 6, [0.5] * 6, s_to_stamp(1.0))
+    assert s.velocity == pytest.approx([2 * math.pi * 10.0] * 6)

@@ -15,6 +15,9 @@ force with
   ``-r thruster/bow_center/command:=/drillship/thruster/bow_center/command`` (one per
   thruster) or run the allocator in that namespace (``-r __ns:=/drillship``) and remap
   ``control/tau``.
+- ``thrusters/command`` (sensor_msgs/JointState, same stamp as the force): all six commands in
+  one stamped message (``csad_thrusters.msgs``: position = azimuth, effort = thrust), for a
+  lockstep plant and the bags; published after the six Wrenches;
 - ``control/tau_attained`` (WrenchStamped, same stamp): B(alpha) f, what the thrusters can give
   after their limits (and without the failed ones);
 - ``/diagnostics`` (``csad/allocator``): method, failed thrusters, saturation per thruster (the
@@ -35,6 +38,7 @@ from dataclasses import dataclass, replace
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Wrench, WrenchStamped
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 
 from csad_common import diagnostics as dg
 from csad_common import stamps
@@ -47,6 +51,7 @@ from csad_model.config import param
 
 from .allocation import Allocator
 from .config import NAMES, N_THRUSTERS, AllocatorConfig
+from .msgs import command_msg
 
 #: The plant's thruster status on /diagnostics, and its key listing failed thrusters (1..6).
 THRUSTER_STATUS = "csad/thrusters"
@@ -88,6 +93,7 @@ class AllocatorNode(Node):
         self.reported_failed: tuple = ()
         self.core = Allocator(self._effective(self.params.config))
         self.pub_cmd = [self.create_publisher(Wrench, command_topic(n), DATA) for n in NAMES]
+        self.pub_js = self.create_publisher(JointState, "thrusters/command", DATA)
         self.pub_att = self.create_publisher(WrenchStamped, "control/tau_attained", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         self.sub = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
@@ -150,6 +156,7 @@ class AllocatorNode(Node):
             w.force.x = a.command_n[i] * math.cos(a.alpha_rad[i])
             w.force.y = a.command_n[i] * math.sin(a.alpha_rad[i])
             pub.publish(w)
+        self.pub_js.publish(command_msg(a.alpha_rad, a.command_n, msg.header.stamp))
         self.pub_att.publish(wrench_msg(a.tau_attained, msg.header.stamp))
         self.counts["allocations"] += 1
         for i, s in enumerate(a.saturated):
