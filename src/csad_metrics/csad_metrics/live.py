@@ -8,7 +8,8 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
   channel (best effort, so a slow or killed bridge never holds a publisher back; latched topics
   reliable and transient-local, so their last value arrives);
 - ``/clock`` drives the Time capability (simulation); messages are stamped with the newest
-  ``/clock`` (wall time when there is none);
+  ``/clock`` (0 before the first, as ROS time under use_sim_time; wall time in a graph
+  without ``/clock``);
 - the Parameters capability is the nodes' ROS parameters through the standard parameter
   services (``/csad/controller.law``: node, dot, parameter); a refusal comes back with the
   node's reason as an error status in the app, the parameter keeps its value;
@@ -453,7 +454,11 @@ class LiveBridge(Node):
             self._sent_ns, self._sent_at = self.clock_ns, now
 
     def _now_ns(self):
-        return self.clock_ns if self.clock_ns is not None else time.time_ns()
+        """Simulated time where the graph has a /clock (0 until the first one arrives, as ROS
+        time under use_sim_time), else wall time."""
+        if self.clock_ns is not None:
+            return self.clock_ns
+        return 0 if "/clock" in self.channels else time.time_ns()
 
     def _on_msg(self, topic, data: bytes):
         if topic == "/clock":
