@@ -99,7 +99,9 @@ def test_reindex_a_bag_cut_anywhere(tmp_path):
         assert [(m.topic, m.t_ns) for m in r.messages()] == readable and r.error is None
         mc, rb = _third_party_counts(bag)
         assert mc == want and rb == want, cut
+        before = (bag / "metadata.yaml").read_bytes(), (bag / "src_0.mcap").read_bytes()
         assert reindex(bag).line().endswith("already complete")
+        assert ((bag / "metadata.yaml").read_bytes(), (bag / "src_0.mcap").read_bytes()) == before
 
 
 def test_reindex_refuses_what_is_not_a_bag(tmp_path):

@@ -684,10 +684,11 @@ def reindex(path: str | os.PathLike) -> ReindexReport:
         raise BagError(f"bag {bag} is not a directory" if bag.exists()
                        else f"bag {bag} does not exist")
     names = []
+    old = None
     meta = bag / "metadata.yaml"
     if meta.is_file():
         try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
+            info = old = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
             if info.get("storage_identifier") not in (None, "mcap"):
                 raise BagError(f"bag {bag} uses storage '{info.get('storage_identifier')}'; "
                                "only mcap is supported")
@@ -731,9 +732,26 @@ def reindex(path: str | os.PathLike) -> ReindexReport:
             rep.cut_bytes += s.size - s.good_end
             seal_file(s, info)
             s.sealed = True
-    write_metadata(bag, info, sync=True)
+    if not _agrees(old, info):           # a metadata.yaml that is right is left as it is
+        write_metadata(bag, info, sync=True)
+    _remove(bag / "metadata.yaml.tmp")
     _remove(bag / RESERVE_NAME)
     return rep
+
+
+def _agrees(old, new) -> bool:
+    """True if metadata.yaml ``old`` lists the same files and counts as ``new``."""
+    try:
+        return (old["relative_file_paths"] == new["relative_file_paths"]
+                and old["message_count"] == new["message_count"]
+                and [f["message_count"] for f in old["files"]]
+                == [f["message_count"] for f in new["files"]]
+                and {t["topic_metadata"]["name"]: t["message_count"]
+                     for t in old["topics_with_message_count"]}
+                == {t["topic_metadata"]["name"]: t["message_count"]
+                    for t in new["topics_with_message_count"]})
+    except (TypeError, KeyError, AttributeError):
+        return False
 
 
 @dataclass
