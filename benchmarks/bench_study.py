@@ -66,13 +66,17 @@ def main(argv=None):
     from distributed import Client, LocalCluster
 
     from csad_bringup.study import load_study, run_study
+    from csad_bringup.study_run import code_version
+    # the workers inherit the client's code version: sources edited while the benchmark runs
+    # would otherwise make them refuse every run
+    os.environ["CSAD_STUDY_CODE_VERSION"] = code_version()
     tmp = Path(tempfile.mkdtemp(prefix="bench_study_"))
     spec = load_study(str(study_file(tmp / "bench.yaml", args.runs, args.max_time)))
     one, ten = write_cost(tmp)
     print(f"result row appended + fsync: {one * 1e3:.2f} ms; in batches of 10: "
           f"{ten * 1e3:.2f} ms per row")
     print(f"{args.runs} runs of {args.max_time:.0f} s simulated (lab2, L1 + MRS), "
-          f"{os.cpu_count()} cores")
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     print("| workers | batch | wall (s) | runs/min | run (s, mean on the worker) | "
           "no-op task overhead (ms) |")
     print("|---|---|---|---|---|---|")
@@ -89,6 +93,9 @@ def main(argv=None):
                               show_progress=False, plots=False, say=lambda *a, **k: None)
                 from csad_bringup.study_table import read_rows
                 walls = [r["wall_s"] for r in read_rows(out / "results.csv")]
+                if s["lost"] or not walls:
+                    print(f"| {nw} | {b} | lost {s['lost']} runs |", flush=True)
+                    continue
                 print(f"| {nw} | {b} | {s['wall_s']:.2f} | {60 * args.runs / s['wall_s']:.0f} | "
                       f"{statistics.fmean(walls):.3f} | {ov * 1e3:.2f} |", flush=True)
         finally:

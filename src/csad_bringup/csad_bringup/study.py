@@ -25,6 +25,7 @@ from pathlib import Path
 from csad_model.config import ConfigError
 
 from . import study_pareto, study_spec
+from .profiles import profile_path
 from .study_run import code_version, execute, resolve, run_key
 from .study_table import ResultTable, columns, read_rows
 
@@ -59,14 +60,15 @@ class Plan:
         self.spec = spec
         self.code = code_version()
         self.runs = study_spec.expand(spec)
-        self.profiles, self.keys = [], []
+        # the resolved profiles are not kept (a million runs' worth would not fit in memory):
+        # item() resolves a run again when it is sent
+        self.keys = []
         for run in self.runs:
             try:
                 prof = resolve(run)
             except ConfigError as exc:
                 where = f"case {run.case}, " if run.case else ""
                 raise ConfigError(f"study {spec.name}: {where}point {run.point}: {exc}") from None
-            self.profiles.append(prof)
             self.keys.append(run_key(prof, spec.max_time_s, self.code))
         self.first = {}                                  # key -> index of its first run
         for i, k in enumerate(self.keys):
@@ -76,7 +78,7 @@ class Plan:
 
     def item(self, key):
         i = self.first[key]
-        return (key, self.profiles[i], self.spec.max_time_s)
+        return (key, resolve(self.runs[i]), self.spec.max_time_s)
 
     def describe(self, row: dict) -> dict:
         """A worker's result row with the run's case, seed and axis values."""
@@ -221,8 +223,7 @@ def finish(plan: Plan, table_path: Path, out: Path, *, plots=True) -> dict:
                                                      for k in res.front]}
     if res.best is not None:
         best = configs[res.best]
-        base = plan.profiles[plan.runs.index(next(r for r in plan.runs if r.case == best.case
-                                                   and r.point == best.point))].path
+        base = profile_path(best.profile)
         bp = study_pareto.write_profile(
             out / "best_profile.yaml", base, best.flat,
             f"study {spec.name}: the best configuration ({best.label}); mean over seeds "
