@@ -3,14 +3,14 @@
 on dask.distributed.
 
 Runs every configuration of a study file (``config/studies/NAME.yaml``; ``thesis`` is the
-thesis campaign of ``campaign.py``, ``l2`` its Table 4.5) with the offline twin, on a LocalCluster of N worker
-processes (default: the cores) or on the cluster of ``--scheduler`` (workers started with
-``dask worker tcp://HOST:PORT`` where the workspace is sourced). Results stream to
-``DIR/results.csv`` as they finish, one row per run key (a hash of the run's resolved
+thesis campaign of ``campaign.py``, ``l2`` its Table 4.5) with the offline twin, on a
+LocalCluster of N worker processes (default: the cores) or on the cluster of ``--scheduler``
+(workers started with ``dask worker tcp://HOST:PORT`` where the workspace is sourced). Results
+stream to ``DIR/results.csv`` as they finish, one row per run key (a hash of the run's resolved
 configuration and the code version): the same command again recomputes nothing already there.
 At the end: ``pareto.png`` (IAE, IAEW, IADC; the thesis' choice marked), ``sensitivity_*.png``
 (one per axis), ``best_profile.yaml`` (for ``scripts/run_4corner.sh --profile``), ``study.md``
-and ``study.json``.
+and ``study.json``; ``--confirm-dds`` re-runs the best configuration through the DDS graph.
 """
 from __future__ import annotations
 
@@ -208,7 +208,8 @@ def finish(plan: Plan, table_path: Path, out: Path, *, plots=True) -> dict:
              f"code version {plan.code}; {len(plan.runs)} runs, {len(plan.first)} distinct; "
              f"{len(res.usable)} of {len(configs)} configurations usable (every seed "
              "completed without error)", "",
-             "| configuration | seeds ok | IAE | IAEW | IADC | Pareto |", "|---|---|---|---|---|---|"]
+             "| configuration | seeds ok | IAE | IAEW | IADC | Pareto |",
+             "|---|---|---|---|---|---|"]
     front = {res.usable[k] for k in res.front}
     for i, c in enumerate(configs):
         vals = [c.mean(m) for m in study_pareto.OBJECTIVES]

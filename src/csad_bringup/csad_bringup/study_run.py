@@ -3,8 +3,8 @@
 A run's key is a hash of everything that decides its numbers: every node's resolved
 configuration (the profile with every override applied, the seed included), the run's length,
 and the code version (a hash of the sources of the packages the twin runs, and of the vessel
-parameter files). A worker computes its own code version and refuses a run keyed for another (the task fails,
-nothing is recorded).
+parameter files). A worker computes its own code version and refuses a run keyed for another
+(the task fails, nothing is recorded).
 """
 from __future__ import annotations
 
