@@ -152,3 +152,25 @@ def test_bad_samples_are_answered_dead_reckoned_and_leave_no_gap(kind):
     assert abs(ssa(e.eta_ned[2] - psi)) < 3e-3
     c = est.counters
     assert c.refused_nonfinite == 25 and c.refused_quaternion == 50 and c.refused_implausible == 25
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_one_future_stamp_in_a_stream_is_refused_without_a_gap(kind):
+    """Issue 10 item 4 in the core (offline replay has no clock): one pose stamped 10 s ahead
+    is refused; the true samples after it are estimated (before: refused as old for 10 s)."""
+    est, pose = steady(kind)
+    answered = []
+    for k in range(1500):
+        t = k * 0.01
+        e = est.step(t + (10.0 if k == 500 else 0.0), pose(k))
+        if k == 500:
+            assert not e.answered and "ahead of the stream" in e.reason
+        elif e.answered:
+            answered.append(t)
+    assert est.counters.refused_stamp_jump == 1 and est.counters.refused_old_stamp == 0
+    assert np.max(np.diff(answered)) < 0.025
+    # a real 2 s drop-out: the first sample after it waits for the next one to confirm it
+    est, pose = steady(kind)
+    for k in list(range(500)) + list(range(700, 900)):
+        e = est.step(k * 0.01, pose(k))
+    assert est.counters.refused_stamp_jump == 1 and e.answered and e.t_s == pytest.approx(8.99)

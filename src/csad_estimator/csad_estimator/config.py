@@ -54,6 +54,14 @@ class EstimatorConfig:
                                "100 Hz sample, surge, sway, yaw (Table 4.3; scaled by dt)",
                                lo=0.0, lo_open=True)
     silence_s: float = param(0.2, "no message for this long is silence (s)", lo=0.001, hi=60.0)
+    max_stamp_jump_s: float = param(1.0, "a stamp more than this ahead of the last accepted "
+                                    "one is refused unless the next sample confirms it (a "
+                                    "future stamp; a stream resuming after a drop-out this "
+                                    "long loses its first sample) (s)", lo=0.01, hi=3600.0)
+    dr_accel_fade_s: float = param(0.5, "thesis filter (tracking_order 3): while dead "
+                                   "reckoning, the velocity follows the last estimated "
+                                   "acceleration, fading with this time constant (s)",
+                                   lo=0.01, hi=60.0)
     dead_reckoning_limit_s: float = param(5.0, "dead reckoning longer than this: estimate lost "
                                           "(s)", lo=0.01, hi=600.0)
     jump_test: bool = param(True, "refuse single samples that jump further than jump_m from the "

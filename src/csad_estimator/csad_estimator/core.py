@@ -91,6 +91,7 @@ class Counters:
     force_clamped: int = 0
     state_resets: int = 0
     refused_old_stamp: int = 0
+    refused_stamp_jump: int = 0
     refused_duplicate_stamp: int = 0
     freezes: int = 0
     jumps_refused: int = 0
@@ -152,6 +153,8 @@ class PoseEstimator:
         """Forget the run (a backward clock jump, or a new run)."""
         self.mode = INIT
         self.t_last: float | None = None          # last accepted message stamp
+        self._stamp_candidate: float | None = None  # a stamp far ahead, not confirmed yet
+        self._t_seen = -math.inf                  # last valid stamp seen (answered or a tick)
         self.t_state: float | None = None         # time the state refers to
         self.last_sample: tuple | None = None
         self.run = 0                              # identical samples in a row
@@ -236,6 +239,18 @@ class PoseEstimator:
             if t_s < self.t_last:
                 c.refused_old_stamp += 1
                 return self._refused(t_s, "stamp older than the last accepted")
+            ahead = t_s - max(self.t_last, self._t_seen)
+            if ahead > cfg.max_stamp_jump_s:
+                # A stamp far ahead of the stream is taken only when the next sample confirms
+                # it (a stream that resumes after a long drop-out); a single future stamp would
+                # otherwise make every true sample after it look old.
+                cand = self._stamp_candidate
+                if cand is None or not 0.0 < t_s - cand <= cfg.max_stamp_jump_s:
+                    self._stamp_candidate = t_s
+                    c.refused_stamp_jump += 1
+                    return self._refused(t_s, f"stamp {ahead:.3g} s ahead of the stream "
+                                         "(refused until the next sample confirms it)")
+        self._stamp_candidate = None
         c.samples += 1
         ls, tol = self.last_sample, cfg.identical_tol
         identical = ls is not None and (
@@ -326,6 +341,7 @@ class PoseEstimator:
             return None
         if t_s - self.t_last <= cfg.silence_s:
             return None
+        self._t_seen = max(self._t_seen, t_s)     # the node's clock vouches for this time
         if self.mode not in (DEAD_RECKONING, LOST, FROZEN):
             self.counters.silences += 1
             self.mode = DEAD_RECKONING
@@ -410,6 +426,10 @@ class PoseEstimator:
         if (self.mode == INIT or self.t_state is None or not math.isfinite(t_s)
                 or (self.t_last is not None and t_s <= self.t_last) or t_s < self.t_state):
             return self._refused(t_s, reason)
+        if t_s - max(self.t_last, self._t_seen) > self.config.max_stamp_jump_s:
+            self.counters.refused_stamp_jump += 1
+            return self._refused(t_s, reason + "; stamp far ahead of the stream")
+        self._t_seen = t_s
         if t_s - self.t_last > self.config.silence_s and self.mode not in (
                 DEAD_RECKONING, LOST, FROZEN):
             self.counters.silences += 1
@@ -620,6 +640,16 @@ class DerivativeFilter(PoseEstimator):
         self.eta_hat_u = (x + dt * (c * u - s * v) + o[0] - o0[0],
                           y + dt * (s * u + c * v) + o[1] - o0[1], p + dt * r + o[2] - o0[2])
         self._since_capture += dt
+        a = self._acc
+        if a[0] or a[1] or a[2]:
+            # the velocity follows the estimated acceleration between captures; while dead
+            # reckoning that acceleration fades with dr_accel_fade_s (a manoeuvre ends)
+            k = dt
+            if self.mode in (FROZEN, DEAD_RECKONING, LOST) and self.dr_since is not None:
+                k *= math.exp(-max(0.0, self.t_state - self.dr_since)
+                              / self.config.dr_accel_fade_s)
+            self.nu_hat = (u + k * (c * a[0] + s * a[1]), v + k * (-s * a[0] + c * a[1]),
+                           r + k * a[2])
 
     def _reinit(self):
         """(4.10)-(4.11): eta_f(n-1) = eta^(n-1), d(eta_f)(n-1) = R(psi^) nu^(n-1)."""
@@ -645,7 +675,6 @@ class DerivativeFilter(PoseEstimator):
         c, s = math.cos(p), math.sin(p)
         u, v, r = self.nu_hat
         self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], e[2] - sample_u[2])
-        self._acc = (0.0, 0.0, 0.0)
         self.eta_f = tuple(sample_u)
         self.deta_f = (c * u - s * v, s * u + c * v, r)
         self._since_capture = 0.0

@@ -217,7 +217,8 @@ class EstimatorNode(Node):
                  "dead_reckoning": dg.WARN, "lost": dg.ERROR, "learning": dg.WARN}.get(
                      mode, dg.WARN)
         refused = (d["refused_nonfinite"] + d["refused_implausible"] + d["refused_quaternion"]
-                   + d["refused_old_stamp"] + d["refused_duplicate_stamp"] + self.refused_frame
+                   + d["refused_old_stamp"] + d["refused_duplicate_stamp"]
+                   + d["refused_stamp_jump"] + self.refused_frame
                    + self.refused_future)
         msg = f"mode {mode}; {d['freezes']} freezes, {d['jumps_refused']} jumps refused, " \
               f"{refused} samples refused"

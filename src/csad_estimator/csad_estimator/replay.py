@@ -79,6 +79,7 @@ class ReplayResult:
                  f"{d.get('refused_quaternion', 0)} bad quaternions "
                  f"({d.get('quaternion_normalised', 0)} normalised), "
                  f"{d.get('refused_old_stamp', 0)} old stamps, "
+                 f"{d.get('refused_stamp_jump', 0)} stamps far ahead, "
                  f"{d.get('refused_duplicate_stamp', 0)} duplicate stamps",
                  f"replayed in {self.wall_s:.2f} s"]
         if self.error:
