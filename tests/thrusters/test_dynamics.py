@@ -203,6 +203,10 @@ def test_failure_script_refused_with_reasons():
         build(FailureConfig, {"scripted": [3, 1, 0, 1, 1.5]})
     with pytest.raises(ConfigError, match="must be negative"):
         build(ThrusterSetConfig, {"propeller.thrust_min_n": 0.0})
+    with pytest.raises(ConfigError, match="thrusters 2 and 3 are closer than a propeller"):
+        build(ThrusterSetConfig, {"geometry.ly_m": [0.0, 0.01, -0.01, 0.0, -0.1644, 0.1644]})
+    with pytest.raises(ConfigError, match="unknown azimuth 'free'"):
+        build(ThrusterModelConfig, {"azimuth": "free"})
 
 
 def test_non_finite_commands_refused():

@@ -188,13 +188,12 @@ class ThrusterSetConfig:
         if not p.thrust_min_n < 0.0 < p.thrust_max_n:
             raise ConfigError(f"propeller.thrust_min_n ({p.thrust_min_n}) must be negative and "
                               f"thrust_max_n ({p.thrust_max_n}) positive")
-        for a, b in ((self.geometry.lx_m, self.geometry.ly_m),):
-            pts = list(zip(a, b))
-            for i in range(N_THRUSTERS):
-                for j in range(i):
-                    if math.dist(pts[i], pts[j]) < p.diameter_m:
-                        raise ConfigError(f"thrusters {j + 1} and {i + 1} are closer than a "
-                                          f"propeller diameter ({p.diameter_m} m)")
+        pts = list(zip(self.geometry.lx_m, self.geometry.ly_m))
+        for i in range(N_THRUSTERS):
+            for j in range(i):
+                if math.dist(pts[i], pts[j]) < p.diameter_m:
+                    raise ConfigError(f"thrusters {j + 1} and {i + 1} are closer than a "
+                                      f"propeller diameter ({p.diameter_m} m)")
 
 
 @dataclass(frozen=True)
