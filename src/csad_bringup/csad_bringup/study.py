@@ -385,7 +385,8 @@ def main(argv=None):
                   file=sys.stderr)
             return 1
     print(f"written: {out}/results.csv, study.md, study.json"
-          + (", pareto.png, sensitivity_*.png" if not args.no_plots else "")
+          + ("" if args.no_plots else ", pareto.png" if not spec.axes else
+             ", pareto.png, sensitivity_*.png")
           + (", best_profile.yaml" if "best" in summary else ""))
     return 0 if summary["complete"] else 1
 

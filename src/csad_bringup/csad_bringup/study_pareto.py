@@ -147,6 +147,7 @@ def write_profile(path: Path, base_path: Path, flat: dict, header: str) -> Path:
 
 def plot_pareto(out: Outcome, path: Path, title: str):
     import matplotlib
+    import matplotlib.ticker
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     pairs = ((0, 1), (0, 2), (1, 2))
@@ -171,6 +172,16 @@ def plot_pareto(out: Outcome, path: Path, title: str):
             p = pts[out.usable.index(out.best)]
             ax.scatter([p[a]], [p[b]], marker="D", s=70, facecolors="none",
                        edgecolors="tab:green", linewidths=2, zorder=6, label="best")
+        if len(pts) <= 40 and any(out.configs[i].case for i in out.usable):
+            for k, p in enumerate(pts):           # few named cases: name them
+                ax.annotate(out.configs[out.usable[k]].label, (p[a], p[b]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points", color="0.3")
+        for which, k in (("x", a), ("y", b)):
+            vals = [p[k] for p in pts if p[k] > 0]
+            if vals and max(vals) > 20 * min(vals):   # an outlier would squash the rest
+                axis = ax.xaxis if which == "x" else ax.yaxis
+                (ax.set_xscale if which == "x" else ax.set_yscale)("log")
+                axis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel(names[a])
         ax.set_ylabel(names[b])
         ax.grid(True, alpha=0.3)
