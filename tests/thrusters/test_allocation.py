@@ -160,6 +160,13 @@ def test_failed_thruster_is_never_commanded(method):
                 assert not a.saturated[i - 1]
 
 
+@pytest.mark.parametrize("method", ["pinv", "qp", "qp_azimuth"])
+def test_all_thrusters_failed_gives_zero_and_the_whole_residual(method):
+    a = Allocator(_cfg(method=method, failed=(1, 2, 3, 4, 5, 6))).allocate([1.0, -0.5, 0.2])
+    assert a.f_n == (0.0,) * 6 and a.command_n == (0.0,) * 6
+    assert a.residual == pytest.approx((1.0, -0.5, 0.2))
+
+
 def test_lost_bow_thruster_reconfigures_and_still_gives_small_forces():
     """T1 gives only X; the other five span X, Y and N, so a small tau stays reachable."""
     al = Allocator(_cfg(failed=(1,)))

@@ -118,6 +118,8 @@ def solve_box_qp(H, c, lo, hi, x0=None, *, cache: dict | None = None, max_iter: 
     lo = np.asarray(lo, dtype=float)
     hi = np.asarray(hi, dtype=float)
     n = len(c)
+    if n == 0:
+        return np.zeros(0), 0
     if x0 is None:
         x = np.clip(np.linalg.solve(H, -c), lo, hi)
     else:
