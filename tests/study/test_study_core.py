@@ -269,3 +269,25 @@ def test_best_profile_file_loads_with_its_overrides(tmp_path):
                                 guidance={"size_m": 1.0})
     assert resolved_dict(prof) == resolved_dict(ref)
     assert json.dumps(resolved_dict(prof), sort_keys=True)
+
+
+# ---- the command and the workers' guard --------------------------------------------------------
+
+def test_the_command_refuses_a_bad_study_with_the_reason(tmp_path, capsys):
+    from csad_bringup import study
+    (tmp_path / "bad.yaml").write_text(yaml.safe_dump(
+        {"profile": "lab2", "axes": {"controller.mrs.satm": [[1, 1, 1]]}}))
+    assert study.main(["--study", str(tmp_path / "bad.yaml"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "unknown parameter 'controller.mrs.satm'" in err and "controller.mrs.sat_m" in err
+    assert study.main(["--study", "no_such_study"]) == 2
+    assert "expected one of" in capsys.readouterr().err and not (tmp_path / "results.csv").exists()
+
+
+def test_a_worker_with_other_sources_refuses_to_run():
+    from csad_bringup.study_run import CodeVersionMismatch, execute
+    run = study_spec.expand(parse(max_time_s=1.0), DECLARED)[0]
+    with pytest.raises(CodeVersionMismatch, match="the workspaces differ"):
+        execute([("k", resolve(run), 1.0)], ["iae"], "src-000000000000")
+    rows = execute([("k", resolve(run), 1.0)], ["iae", "completed"], code_version())
+    assert rows[0]["status"] == "ok" and rows[0]["completed"] is False and rows[0]["iae"] > 0
