@@ -112,6 +112,15 @@ def test_a_run_that_raises_is_recorded_and_the_study_goes_on(tmp_path, pinned_en
     assert [x["status"] for x in good] == ["ok"] * 2 and all(x["iae"] > 0 for x in good)
     s = json.loads((tmp_path / "out" / "study.json").read_text())
     assert s["failed"] == 2 and s["complete"]
+    # the same command keeps them; --retry-failed runs (only) them again
+    r = subprocess.run(study_cmd(tmp_path / "bad.yaml", tmp_path / "out", "--serial"),
+                       env=pinned_env, capture_output=True, text=True, timeout=180)
+    assert "4 already in" in r.stdout and "0 to run" in r.stdout
+    r = subprocess.run(study_cmd(tmp_path / "bad.yaml", tmp_path / "out", "--serial",
+                                 "--retry-failed"),
+                       env=pinned_env, capture_output=True, text=True, timeout=180)
+    assert "2 already in" in r.stdout and "2 to run" in r.stdout, r.stdout + r.stderr
+    assert len(read_rows(tmp_path / "out" / "results.csv")) == 4
 
 
 def test_thesis_study_gives_the_campaigns_numbers(tmp_path, pinned_env):

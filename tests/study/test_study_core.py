@@ -213,6 +213,20 @@ def test_a_torn_last_row_is_cut_and_another_studys_table_refused(tmp_path):
         study_table.ResultTable(p, study_table.columns(["controller.l1.l2"], ["iae"]))
 
 
+def test_forget_drops_rows_and_they_can_be_written_again(tmp_path):
+    cols = study_table.columns([], ["iae"])
+    p = tmp_path / "r.csv"
+    t = study_table.ResultTable(p, cols)
+    t.append_many([_row("a"), _row("b", status="error", error="Traceback\nX"), _row("c")])
+    assert t.forget(["b", "zz"]) == 1
+    assert [r["key"] for r in study_table.read_rows(p)] == ["a", "c"]
+    assert t.append(_row("b", iae=2.5))
+    rows = study_table.read_rows(p)
+    assert [(r["key"], r["status"], r["iae"]) for r in rows] == [
+        ("a", "ok", 0.1 + 0.2), ("c", "ok", 0.1 + 0.2), ("b", "ok", 2.5)]
+    assert set(study_table.ResultTable(p, cols).done) == {"a", "b", "c"}
+
+
 # ---- Pareto front ----------------------------------------------------------------------------
 
 @pytest.mark.parametrize("seed", range(5))

@@ -249,12 +249,17 @@ def finish(plan: Plan, table_path: Path, out: Path, *, plots=True) -> dict:
 
 
 def run_study(spec: study_spec.StudySpec, out: Path, *, scheduler=None, jobs=None, batch=1,
-              serial=False, show_progress=True, plots=True, say=print) -> dict:
+              serial=False, show_progress=True, plots=True, retry_failed=False,
+              say=print) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     plan = Plan(spec)
     table = ResultTable(out / "results.csv", plan.columns)
     distinct = list(plan.first)
+    if retry_failed:
+        n = table.forget(k for k in distinct if k in table.done
+                         and table.done[k]["status"] != "ok")
+        say(f"--retry-failed: {n} run(s) that raised will run again", flush=True)
     already = [k for k in distinct if k in table.done]
     todo = [k for k in distinct if k not in table.done]
     say(f"study {spec.name}: {len(plan.runs)} runs ({len(distinct)} distinct), "
@@ -360,6 +365,8 @@ def main(argv=None):
     ap.add_argument("--serial", action="store_true", help="in this process, no dask")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--retry-failed", action="store_true",
+                    help="run again the runs the table records as failed (default: kept)")
     ap.add_argument("--confirm-dds", action="store_true",
                     help="re-run the best configuration through the DDS graph (run_4corner.sh)")
     args = ap.parse_args(argv)
@@ -371,7 +378,8 @@ def main(argv=None):
         out = Path(args.out or f"runs/study_{spec.name}")
         summary = run_study(spec, out, scheduler=args.scheduler, jobs=args.jobs,
                             batch=args.batch, serial=args.serial,
-                            show_progress=not args.no_progress, plots=not args.no_plots)
+                            show_progress=not args.no_progress, plots=not args.no_plots,
+                            retry_failed=args.retry_failed)
     except ConfigError as exc:
         print(f"study: {exc}", file=sys.stderr)
         return 2

@@ -134,6 +134,27 @@ class ResultTable:
         return n
 
 
+    def forget(self, keys) -> int:
+        """Drop the rows of ``keys`` (to run them again): the table is rewritten whole into a
+        new file that replaces it atomically, so a kill meanwhile leaves the old or the new."""
+        keys = set(keys) & set(self.done)
+        if not keys:
+            return 0
+        lines = [self._line(self.cols)]
+        for k, row in self.done.items():
+            if k not in keys:
+                lines.append(self._line([row[c] for c in self.cols]))
+        tmp = self.path.with_suffix(".tmp")
+        with open(tmp, "w", encoding="utf-8", newline="") as f:
+            f.write("".join(lines))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+        for k in keys:
+            del self.done[k]
+        return len(keys)
+
+
 def read_rows(path: str | Path) -> list[dict]:
     """Every row of a result table as parsed values."""
     with open(path, encoding="utf-8", newline="") as f:
