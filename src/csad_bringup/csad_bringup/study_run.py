@@ -21,7 +21,7 @@ from pathlib import Path
 from csad_model.config import ConfigError, as_dict, build
 
 from .profiles import Profile, load_profile
-from .study_spec import BASE_METRICS, NODES, RunSpec
+from .study_spec import BASE_METRICS, RunSpec, node_names
 
 _PACKAGES = ("csad_model", "csad_plant", "csad_estimator", "csad_control", "csad_guidance",
              "csad_metrics")
@@ -97,7 +97,7 @@ def resolve(run: RunSpec) -> Profile:
 
 
 def resolved_dict(prof: Profile) -> dict:
-    return {node: as_dict(getattr(prof, node)) for node in NODES}
+    return {node: as_dict(getattr(prof, node)) for node in node_names()}
 
 
 def run_key(prof: Profile, max_time_s: float, code: str) -> str:

@@ -30,6 +30,7 @@ nearest declared ones, a value outside a parameter's range with that parameter's
 from __future__ import annotations
 
 import difflib
+import functools
 import itertools
 import math
 import random
@@ -40,13 +41,11 @@ import yaml
 
 from csad_model.config import ConfigError, check_value, flat_specs
 
-from .profiles import PipelineConfig
 
 SAMPLINGS = ("grid", "list", "random", "lhs")
 BASE_METRICS = ("iae", "iaew", "iadc", "energy", "e_max", "time_s")
 EXTRA_METRICS = ("completed", "sim_time_s")
 DEFAULT_METRICS = ("iae", "iaew", "iadc", "energy", "completed", "sim_time_s")
-NODES = ("plant", "estimator", "controller", "guidance", "metrics", "pipeline")
 TOP_KEYS = {"name", "description", "profile", "fixed", "axes", "sampling", "samples",
             "sampling_seed", "seeds", "max_time_s", "metrics", "reference", "cases", "best",
             "mark"}
@@ -60,14 +59,20 @@ def metric_names() -> list[str]:
     return out + list(EXTRA_METRICS)
 
 
+@functools.lru_cache(maxsize=1)
 def node_classes() -> dict:
-    from csad_control.config import ControlConfig
-    from csad_estimator.config import EstimatorConfig
-    from csad_guidance.core import GuidanceConfig
-    from csad_metrics.config import MetricsConfig
-    from csad_plant.config import PlantConfig
-    return {"plant": PlantConfig, "estimator": EstimatorConfig, "controller": ControlConfig,
-            "guidance": GuidanceConfig, "metrics": MetricsConfig, "pipeline": PipelineConfig}
+    """``{node: config class}`` of every node a profile configures (the fields of Profile)."""
+    import dataclasses
+    import typing
+
+    from .profiles import Profile
+    hints = typing.get_type_hints(Profile)
+    return {f.name: hints[f.name] for f in dataclasses.fields(Profile)
+            if hasattr(hints[f.name], "__dataclass_fields__")}
+
+
+def node_names() -> tuple:
+    return tuple(node_classes())
 
 
 def declared_parameters() -> dict:
@@ -89,7 +94,7 @@ def check_name(name: str, declared: dict | None = None):
         head = name.split(".")[0]
         close = sorted(k for k in declared if k.startswith(head + "."))[:6]
     hint = f"; did you mean {', '.join(close)}?" if close else (
-        f"; a name starts with one of {', '.join(NODES)}")
+        f"; a name starts with one of {', '.join(node_names())}")
     raise ConfigError(f"unknown parameter '{name}'{hint}")
 
 
