@@ -171,6 +171,10 @@ def test_the_end_of_a_study_front_figures_and_a_best_profile(tmp_path, pinned_en
     # the profile file runs the best configuration: the twin gives the table's numbers
     header = (out / "best_profile.yaml").read_text().splitlines()[:3]
     assert any("scripts/run_4corner.sh --profile" in h for h in header)
+    # run_4corner.sh sets law and handling itself: the command names the study's
+    args = s["best"]["run_4corner"]
+    assert args[args.index("--controller") + 1] == "l1"
+    assert args[args.index("--handling") + 1] == "mrs" and args[args.index("--seed") + 1] == "1"
     res = twin.run(str(out / "best_profile.yaml"), seed=1, max_time_s=400.0, log=False)
     assert (res.metrics["total"]["iae"], res.metrics["total"]["iaew"],
             res.metrics["total"]["iadc"]) == best

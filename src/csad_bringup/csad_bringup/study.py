@@ -225,14 +225,20 @@ def finish(plan: Plan, table_path: Path, out: Path, *, plots=True) -> dict:
     if res.best is not None:
         best = configs[res.best]
         base = profile_path(best.profile)
-        bp = study_pareto.write_profile(
-            out / "best_profile.yaml", base, best.flat,
+        bp = out / "best_profile.yaml"
+        # run_4corner.sh sets the law and the handling itself (default l1, mrs): pass them
+        ctl = resolve(plan.runs[next(i for i, r in enumerate(plan.runs) if r.case == best.case
+                                     and r.point == best.point)]).controller
+        dds_args = ["--profile", str(bp), "--controller", ctl.law, "--handling", ctl.handling,
+                    "--seed", str(best.seeds[0])]
+        study_pareto.write_profile(
+            bp, base, best.flat,
             f"study {spec.name}: the best configuration ({best.label}); mean over seeds "
             f"{', '.join(map(str, best.seeds))}: IAE {best.mean('iae'):.3f}, IAEW "
             f"{best.mean('iaew'):.3f}, IADC {best.mean('iadc'):.3f}\n"
-            f"check it through the DDS graph: scripts/run_4corner.sh --profile "
-            f"{out / 'best_profile.yaml'} --seed {best.seeds[0]} --out runs/best_{spec.name}")
-        summary["best"] = {"label": best.label, "profile": str(bp),
+            f"through the DDS graph: scripts/run_4corner.sh {' '.join(dds_args)} "
+            f"--out runs/best_{spec.name}")
+        summary["best"] = {"label": best.label, "profile": str(bp), "run_4corner": dds_args,
                            **{m: best.mean(m) for m in study_pareto.OBJECTIVES}}
         lines += ["", f"best (least weighted sum {spec.best_weights} of IAE, IAEW, IADC over "
                   f"{'the thesis choice' if res.mark in res.usable else 'the medians'}): "
@@ -320,9 +326,8 @@ def confirm_dds(plan: Plan, out: Path, summary: dict, *, timeout_s=1800, say=pri
     if row is None or row.get("status") != "ok":
         return {"confirmed": False, "reason": "the best configuration's run is not in the table"}
     dds = out / "dds_best"
-    cmd = ["bash", str(root / "scripts" / "run_4corner.sh"), "--profile", best["profile"],
-           "--seed", str(run.seed), "--out", str(dds), "--no-plots",
-           "--timeout", str(int(timeout_s))]
+    cmd = ["bash", str(root / "scripts" / "run_4corner.sh"), *best["run_4corner"],
+           "--out", str(dds), "--no-plots", "--timeout", str(int(timeout_s))]
     say("confirming through the DDS graph: " + " ".join(cmd[1:]), flush=True)
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s + 60)
     if r.returncode != 0 or not (dds / "summary.json").is_file():
