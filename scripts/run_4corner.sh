@@ -195,7 +195,7 @@ if [ "$LIVE" = 1 ]; then
     [ -n "$ADDR" ] || sleep 0.2
   done
   if [ -n "$ADDR" ]; then
-    echo "live view: $ADDR ($(grep -m1 '^live: ' "$RUN/logs/live.log" | sed 's/^live: [^ ]* //'))"
+    echo "live view: $(grep -m1 '^live: ' "$RUN/logs/live.log" | sed 's/^live: //')"
   else
     echo "run_4corner: the live view did not report an address; the last lines of $RUN/logs/live.log:" >&2
     tail -5 "$RUN/logs/live.log" >&2 || true
