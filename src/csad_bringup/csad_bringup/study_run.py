@@ -8,6 +8,7 @@ parameter files). A worker computes its own code version and refuses a run keyed
 """
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -86,14 +87,20 @@ def resolve(run: RunSpec) -> Profile:
     reason if a value does not fit); ``load_profile(run.profile, **run.overrides())``, with the
     base profile's file read once (a profile file takes tens of ms to parse)."""
     base = _base(run.profile)
-    changed = {}
-    for node, values in run.overrides().items():
-        cfg = getattr(base, node)
-        try:
-            changed[node] = build(type(cfg), {**as_dict(cfg, flat=True), **values})
-        except ConfigError as exc:
-            raise ConfigError(f"profile {base.path.name}, node {node}: {exc}") from None
+    changed = {node: _node(run.profile, node, json.dumps(values, sort_keys=True))
+               for node, values in run.overrides().items()}
     return replace(base, **changed)
+
+
+@functools.lru_cache(maxsize=4096)
+def _node(profile: str, node: str, values_json: str):
+    """One node's config with overrides (JSON); cached: the seeds of a point share the rest."""
+    base = _base(profile)
+    cfg = getattr(base, node)
+    try:
+        return build(type(cfg), {**as_dict(cfg, flat=True), **json.loads(values_json)})
+    except ConfigError as exc:
+        raise ConfigError(f"profile {base.path.name}, node {node}: {exc}") from None
 
 
 def resolved_dict(prof: Profile) -> dict:
