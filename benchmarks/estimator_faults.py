@@ -1,6 +1,7 @@
 """Simulated episodes with known truth (the plant's fault injection: freezes of 0.1 to 3 s during
 motion, 2 cm jumps, drop-outs): worst velocity error and largest velocity step per sample for
-each estimator beside the plain derivative filter (the lab's original).
+each estimator beside the plain derivative filter (the lab's original); "thesis" is kind thesis
+with its default derivative (tracking; the thesis' own, smoothing, is in estimator_rates.py).
 Run: python benchmarks/estimator_faults.py"""
 import numpy as np
 

@@ -120,10 +120,11 @@ def test_heading_is_unwrapped_across_pi():
 
 
 @pytest.mark.skipif(not LOGS, reason="the 2017 logs (../shared/data/mclab_2017) are not here")
+@pytest.mark.parametrize("derivative", ["tracking", "smoothing"])
 @pytest.mark.parametrize("path", LOGS, ids=lambda p: Path(p).stem)
-def test_real_logs_limits_hold_and_every_freeze_is_detected(path):
+def test_real_logs_limits_hold_and_every_freeze_is_detected(path, derivative):
     log = read_log(path)
-    cfg = build(EstimatorConfig, {"capture_rate_hz": 50.0})
+    cfg = build(EstimatorConfig, {"capture_rate_hz": 50.0, "derivative": derivative})
     est = make_estimator(cfg)
     prev, t_prev = None, None
     lim = np.array(cfg.accel_limit)

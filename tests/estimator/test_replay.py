@@ -138,3 +138,18 @@ def test_a_pose_topic_of_the_wrong_type_is_refused_in_one_line(tmp_path, pose_ty
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and f"is {pose_type}, expected geometry_msgs/msg/PoseStamped" \
         in err
+
+
+def test_replay_derivative_option_is_passed_and_named(capsys):
+    from csad_estimator.replay import main
+    for d in ("tracking", "smoothing"):
+        assert main([str(BAG), "--derivative", d]) == 0
+        out = capsys.readouterr().out
+        assert out.splitlines()[0] == f"estimator: thesis, derivative {d}"
+    assert main([str(BAG), "--derivative", "ewma"]) == 1
+    assert "unknown derivative 'ewma'" in capsys.readouterr().err
+    # the same bag through the other filter gives other estimates
+    est = {d: replay_offline(BAG, EstimatorConfig(derivative=d)).estimates
+           for d in ("tracking", "smoothing")}
+    assert len(est["tracking"]) == len(est["smoothing"])
+    assert est["tracking"] != est["smoothing"]

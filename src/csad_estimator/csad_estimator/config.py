@@ -1,4 +1,9 @@
-"""Estimator configuration (Section 4.3.1, Table 4.3, and the model-based option)."""
+"""Estimator configuration (Section 4.3.1, Table 4.3, and the model-based option).
+
+Kind ``thesis`` is the fault-tolerant estimator of Section 4.3.1; its derivative filter is
+``derivative``: ``tracking`` (the default; a per-capture alpha-beta-gamma tracking filter, this
+project's) or ``smoothing`` (the thesis' own eqs. 4.4-4.7). Kind ``plain`` is the lab's original
+filter (eqs. 4.4-4.7 with no limits and no freeze handling)."""
 from __future__ import annotations
 
 import math
@@ -7,13 +12,33 @@ from dataclasses import dataclass
 from csad_model.config import ConfigError, param
 
 KINDS = ("thesis", "observer", "plain")
+#: the derivative filter of kind thesis (EstimatorConfig.derivative)
+DERIVATIVES = ("tracking", "smoothing")
 
 
 @dataclass(frozen=True)
 class EstimatorConfig:
-    kind: str = param("thesis", "thesis: the derivative filter of eqs. 4.4-4.11; observer: the "
-                      "model-based nonlinear observer; plain: the lab's original derivative "
-                      "filter (no limits, no freeze handling), for comparison", choices=KINDS)
+    kind: str = param("thesis", "thesis: the fault-tolerant estimator of Section 4.3.1 (freeze "
+                      "test, Table 4.3 limits, dead reckoning (4.8)-(4.9), re-initialisation "
+                      "(4.10)-(4.11)) around the derivative filter chosen by `derivative` "
+                      "(default tracking, not the thesis' own; smoothing: the thesis' eqs. "
+                      "4.4-4.7); observer: the model-based nonlinear observer; plain: the lab's "
+                      "original derivative filter (eqs. 4.4-4.7 without limits or freeze "
+                      "handling), for comparison", choices=KINDS)
+    derivative: str = param("tracking", "kind thesis's derivative filter: tracking (the "
+                            "default) = a per-capture alpha-beta-gamma tracking filter, this "
+                            "project's, not in the thesis (bandwidth_rad_s, tracking_order); "
+                            "smoothing = the thesis' own eqs. 4.4-4.7 (position smoothing a, "
+                            "difference over the 100 Hz sample, derivative smoothing b, rotation "
+                            "to body) at every sample, held repeats included, with Table 4.3's "
+                            "limits. tracking is the default because it meets issue 11's aim "
+                            "(worst velocity error at most 12 mm/s, 12 mrad/s at 20-200 Hz "
+                            "capture with freezes, jumps and a drop-out, no flags) and smoothing "
+                            "does not: benchmarks/estimator_rates.py --seeds 1 gives tracking "
+                            "8.4, 9.4 mm/s, 5.0 mrad/s and smoothing 17.7, 19.7 mm/s, 10.8 "
+                            "mrad/s (surge, sway, yaw; smoothing is worst at 20 Hz capture, "
+                            "where it differentiates each hold as a step)",
+                            choices=DERIVATIVES)
     vessel: str = param("lab2", "vessel model of the observer")
     rate_hz: float = param(100.0, "rate of the measurement stream (Hz); h = 1 / rate",
                            lo=1.0, hi=2000.0)
@@ -38,18 +63,22 @@ class EstimatorConfig:
                                   lo=0, hi=10000)
     identical_tol: float = param(1e-8, "two samples are identical below this in every DOF",
                                  lo=0.0, hi=1e-3)
-    bandwidth_rad_s: tuple = param((3.0, 1.5, 4.0), "thesis filter: bandwidth omega of the "
-                                   "per-capture tracking filter per DOF of the NED pose, x, y, psi "
-                                   "(all poles at -omega; rad/s): the velocity noise grows as "
+    bandwidth_rad_s: tuple = param((3.0, 1.5, 4.0), "derivative tracking: bandwidth omega "
+                                   "of the per-capture tracking filter per DOF of the NED "
+                                   "pose, x, y, psi (all poles at -omega; rad/s): the velocity noise grows as "
                                    "omega^1.5, the response to a change of acceleration takes "
                                    "about 1.5 / omega s; y is the noisiest axis of the 2017 logs",
                                    lo=0.05, hi=100.0)
-    tracking_order: int = param(3, "thesis filter: 2 = pose and velocity (alpha-beta), 3 = "
+    tracking_order: int = param(3, "derivative tracking: 2 = pose and velocity (alpha-beta), 3 = "
                                 "with an acceleration state as well (alpha-beta-gamma: no "
                                 "velocity lag under a constant acceleration, more noise)",
                                 lo=2, hi=3)
-    a: float = param(0.3, "plain filter: position smoothing a of eq. (4.4) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
-    b: float = param(0.05, "plain filter: derivative smoothing b of eq. (4.6) per 100 Hz sample", lo=0.0, lo_open=True, hi=1.0)
+    a: float = param(0.3, "derivative smoothing and kind plain: position smoothing a of eq. "
+                     "(4.4) per 100 Hz sample (the thesis prints no value; 0.3 is this "
+                     "project's)", lo=0.0, lo_open=True, hi=1.0)
+    b: float = param(0.05, "derivative smoothing and kind plain: derivative smoothing b of eq. "
+                     "(4.6) per 100 Hz sample (the thesis prints no value; 0.05 is this "
+                     "project's)", lo=0.0, lo_open=True, hi=1.0)
     accel_limit: tuple = param((0.0011, 0.000454, 0.00071), "largest velocity change per "
                                "100 Hz sample, surge, sway, yaw (Table 4.3; scaled by dt)",
                                lo=0.0, lo_open=True)
@@ -58,8 +87,8 @@ class EstimatorConfig:
                                     "one is refused unless the next sample confirms it (a "
                                     "future stamp; a stream resuming after a drop-out this "
                                     "long loses its first sample) (s)", lo=0.01, hi=3600.0)
-    dr_accel_fade_s: float = param(0.5, "thesis filter (tracking_order 3): while dead "
-                                   "reckoning, the velocity follows the last estimated "
+    dr_accel_fade_s: float = param(0.5, "derivative tracking (tracking_order 3): while "
+                                   "dead reckoning, the velocity follows the last estimated "
                                    "acceleration, fading with this time constant (s)",
                                    lo=0.01, hi=60.0)
     dead_reckoning_limit_s: float = param(5.0, "dead reckoning longer than this: estimate lost "

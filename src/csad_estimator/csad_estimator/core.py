@@ -1,14 +1,29 @@
 """Frozen-signal-aware velocity estimation from a mocap pose stream (Section 4.3.1).
 
-No rclpy. Two estimators share one fault-handling frame (:class:`PoseEstimator`):
+No rclpy. Three estimators share one fault-handling frame (:class:`PoseEstimator`):
 
-* ``thesis``: the derivative filter of eqs. (4.4)-(4.7) with the per-sample acceleration limits
-  of Table 4.3, dead reckoning while frozen (4.8)-(4.9) and re-initialisation on recovery
-  (4.10)-(4.11, with the NED derivative R(psi^) nu^ as ERRATA corrects);
+* ``thesis`` (:class:`DerivativeFilter`): the fault-tolerant estimator of Section 4.3.1 - the
+  freeze test, the per-sample acceleration limits of Table 4.3, dead reckoning while frozen
+  (4.8)-(4.9) and re-initialisation on recovery (4.10)-(4.11, with the NED derivative
+  R(psi^) nu^ as ERRATA corrects) - around one of two derivative filters
+  (``EstimatorConfig.derivative``):
+
+  - ``tracking`` (the default): a per-capture alpha-beta-gamma tracking filter of the pose,
+    this project's, not the thesis'; its poles are fixed in continuous time, so it behaves the
+    same at any capture rate. It is the default because it meets issue 11's aim (worst velocity
+    error at most 12 mm/s, 12 mrad/s at 20-200 Hz capture with every fault, no flags), which
+    ``smoothing`` does not: ``python benchmarks/estimator_rates.py --seeds 1`` gives a worst
+    error of 8.4, 9.4 mm/s, 5.0 mrad/s (surge, sway, yaw) for ``tracking`` and 17.7, 19.7 mm/s,
+    10.8 mrad/s for ``smoothing`` (its worst at 20 Hz capture);
+  - ``smoothing``: the thesis' own derivative filter, eqs. (4.4)-(4.7) - exponential smoothing
+    of the position (a), the difference over the sample time h, smoothing of the derivative
+    (b), rotation to the body frame - at every 100 Hz sample, held repeats included, with
+    Table 4.3's limits;
+
 * ``observer``: a model-based nonlinear observer (the thesis' future work, Section 5.1) that
   predicts with the vessel model and the applied force and corrects with the pose;
-* ``plain``: the lab's original derivative filter (no limits, no freeze handling), for
-  comparison.
+* ``plain``: the lab's original derivative filter, eqs. (4.4)-(4.7) with no limits and no
+  freeze handling, for comparison.
 
 The frame applies the position-reference checks of industrial DP systems, each named and
 counted: the freeze test (identical samples in a row, threshold from the capture rate), the
@@ -487,7 +502,9 @@ class PoseEstimator:
         d = self.counters.as_dict()
         lr = self.learner
         mode = LEARNING if self.learning and self.mode in (NORMAL, RECOVERING) else self.mode
-        d.update(mode=mode, kind=self.config.kind, freeze_threshold=self.freeze_run,
+        d.update(mode=mode, kind=self.config.kind,
+                 derivative=self.config.derivative if self.config.kind == "thesis" else "-",
+                 freeze_threshold=self.freeze_run,
                  variance_test_failed=self.var_failed,
                  capture_rate_hz=self.capture_hz if self.capture_hz is not None else "learning",
                  capture_rate_learned_hz=lr.rate_hz if lr.rate_hz is not None else "unknown",
@@ -499,9 +516,18 @@ class PoseEstimator:
 
 
 class DerivativeFilter(PoseEstimator):
-    """The thesis estimator, eqs. (4.4)-(4.11) with Table 4.3's limits (or plain, without)."""
+    """Kind ``thesis``: Section 4.3.1's estimator with the derivative filter named by
+    ``config.derivative`` - ``tracking`` (default, :meth:`_update_per_capture`) or
+    ``smoothing`` (the thesis' eqs. (4.4)-(4.7), :meth:`_update_per_sample`) - and Table 4.3's
+    limits. Kind ``plain``: eqs. (4.4)-(4.7) alone (no limits, no freeze handling). The
+    capture-rate learning, the freeze, jump and variance tests, dead reckoning and recovery are
+    the frame's (:class:`PoseEstimator`) and this class's, the same for both derivatives."""
 
     def _init_state(self):
+        cfg = self.config
+        # eqs. (4.4)-(4.7) at every sample: kind plain, or kind thesis with derivative smoothing
+        self._per_sample = cfg.kind == "plain" or cfg.derivative == "smoothing"
+        self._limited = cfg.kind != "plain"          # Table 4.3's limits
         self.eta_f = (0.0, 0.0, 0.0)      # filtered pose (unwrapped heading)
         self.deta_f = (0.0, 0.0, 0.0)     # filtered NED derivative
         self.nu_hat = (0.0, 0.0, 0.0)
@@ -509,7 +535,7 @@ class DerivativeFilter(PoseEstimator):
         self._since_capture = 0.0         # time since the last capture the filter used
         self._gains_h, self._gains = None, None
         self._offset = (0.0, 0.0, 0.0)    # published minus filtered pose after a recovery
-        self._acc = (0.0, 0.0, 0.0)       # NED acceleration state (tracking_order 3)
+        self._acc = (0.0, 0.0, 0.0)       # NED acceleration state (tracking, order 3)
 
     def _start(self, eta):
         self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
@@ -525,7 +551,9 @@ class DerivativeFilter(PoseEstimator):
          self._offset, self._acc) = s
 
     def _update(self, dt, m, new_capture):
-        if self.config.kind == "plain":
+        if self._per_sample:
+            # derivative smoothing (and plain): every sample, a held repeat as the thesis' filter
+            # sees it (its derivative decays toward zero within a hold)
             self._update_per_sample(dt, m)
             return
         if not new_capture:
@@ -536,7 +564,8 @@ class DerivativeFilter(PoseEstimator):
         self._since_capture = 0.0
 
     def _update_per_capture(self, h, m):
-        """The derivative filter, once per capture, h (s) after the previous one.
+        """Derivative ``tracking`` (the default): the filter, once per capture, h (s) after the
+        previous one. Not the thesis' filter (that is ``smoothing``, :meth:`_update_per_sample`).
 
         The thesis' (4.4)-(4.7) smooth the pose and differentiate it at every 100 Hz sample,
         held repeats included: their bandwidth in time depends on the capture rate (a hold of 5
@@ -610,15 +639,28 @@ class DerivativeFilter(PoseEstimator):
         return o
 
     def _update_per_sample(self, dt, m):
-        """The lab's plain filter: (4.4)-(4.7) at every sample, repeats included, no limits."""
+        """Derivative ``smoothing``: the thesis' filter, eqs. (4.4)-(4.7), at every sample
+        (held repeats included), dt (s) after the previous one (h = 0.01 s on a 100 Hz stream):
+
+            eta_f(n)  = a eta_m(n) + (1 - a) eta_f(n-1)                         (4.4)
+            d(eta)    = (eta_f(n) - eta_f(n-1)) / h                             (4.5)
+            d(eta_f)(n) = b d(eta) + (1 - b) d(eta_f)(n-1)                      (4.6)
+            nu^       = R(psi_f)^T d(eta_f)(n)                                  (4.7)
+
+        with a, b per 100 Hz sample (``a``, ``b``) and the heading unwrapped. Kind ``thesis``
+        limits the change of nu^ to Table 4.3's per 100 Hz sample (scaled by dt) and keeps the
+        limited value in the filter (d(eta_f) = R nu^); kind ``plain`` (the lab's original
+        filter) has no limits. After a recovery the published pose carries the decaying offset
+        of :meth:`_reinit_at`, as with ``tracking``."""
         cfg = self.config
         a, b = cfg.a, cfg.b
         a1 = 1.0 - a
         f0, f1, f2 = self.eta_f
         ef = (a * m[0] + a1 * f0, a * m[1] + a1 * f1, a * m[2] + a1 * f2)          # (4.4)
         if dt <= 0.0:
+            o = self._offset
             self.eta_f = ef
-            self.eta_hat_u = ef
+            self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
             return
         inv = 1.0 / dt
         b1 = 1.0 - b
@@ -628,10 +670,21 @@ class DerivativeFilter(PoseEstimator):
         psi = ef[2]
         c, s = math.cos(psi), math.sin(psi)
         nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                       # (4.7)
-        self.eta_f, self.deta_f, self.nu_hat, self.eta_hat_u = ef, d, nu, ef
+        if self._limited:
+            # Table 4.3: the largest change per 100 Hz sample, scaled by dt
+            scale = dt * 100.0
+            l0, l1, l2 = self.config.accel_limit
+            n0, n1, n2 = self.nu_hat
+            nu = (n0 + _clamp(nu[0] - n0, l0 * scale), n1 + _clamp(nu[1] - n1, l1 * scale),
+                  n2 + _clamp(nu[2] - n2, l2 * scale))
+            d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
+        o = self._decay_offset(dt)
+        self.eta_f, self.deta_f, self.nu_hat = ef, d, nu
+        self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
 
     def _predict(self, dt):
-        """Dead reckoning (4.8)-(4.9): eta^ = integral of R(psi^) nu^, nu^ held."""
+        """Dead reckoning (4.8)-(4.9): eta^ = integral of R(psi^) nu^, nu^ held (both
+        derivatives; with ``tracking`` order 3, nu^ follows its fading acceleration state)."""
         x, y, p = self.eta_hat_u
         u, v, r = self.nu_hat
         c, s = math.cos(p), math.sin(p)
@@ -666,7 +719,8 @@ class DerivativeFilter(PoseEstimator):
         """(4.10)-(4.11) with the filter restarted at the measurement: d(eta_f) = R(psi^) nu^
         (the dead-reckoned velocity), eta_f = y, and the difference eta^ - y kept as an offset
         of the published pose that decays at recovery_rate. The filter itself is never pulled
-        by the dead-reckoning error (a clipped innovation would bias its velocity)."""
+        by the dead-reckoning error (a clipped innovation would bias its velocity). The same for
+        both derivatives; kind plain re-initialises as (4.10)-(4.11) print."""
         if self.config.kind == "plain":
             self._reinit()
             return

@@ -111,7 +111,8 @@ class EstimatorNode(Node):
                                             self._publish_diagnostics)
         cfg = self.params.config
         rate = "learned from the stream" if cfg.capture_auto else f"{cfg.capture_rate_hz:g} Hz"
-        self.get_logger().info(f"estimator ready: {cfg.kind}, capture rate {rate}, freeze after "
+        kind = f"{cfg.kind} ({cfg.derivative})" if cfg.kind == "thesis" else cfg.kind
+        self.get_logger().info(f"estimator ready: {kind}, capture rate {rate}, freeze after "
                                f"{self.core.freeze_run} identical samples")
 
     def _on_change(self, new, old):

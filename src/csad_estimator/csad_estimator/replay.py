@@ -58,7 +58,11 @@ class ReplayResult:
             rate = f"capture rate: {learned:.1f} Hz learned from the stream"
         if cap.get("configured_hz") is not None:
             rate += f"; configured {cap['configured_hz']:g} Hz"
-        lines = [rate, f"  evidence: {cap.get('evidence', '')}"]
+        kind = d.get("kind", "")
+        if d.get("derivative", "-") != "-":
+            kind += f", derivative {d['derivative']}"
+        lines = [f"estimator: {kind}"] if kind else []
+        lines += [rate, f"  evidence: {cap.get('evidence', '')}"]
         if cap.get("known_after_s") is not None:
             used = cap.get("used_hz")
             lines.append(f"  learned after {cap['known_after_s']:.2f} s of stream; in use at the "
@@ -283,7 +287,10 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="output bag (offline)")
     ap.add_argument("--live", action="store_true", help="publish on the graph instead")
     ap.add_argument("--rate", type=float, default=1.0, help="live: R times the recorded pace")
-    ap.add_argument("--kind", default="thesis", help="estimator: thesis, observer or plain")
+    ap.add_argument("--kind", default="thesis", help="estimator: thesis (Section 4.3.1's "
+                    "fault handling), observer or plain (the lab's original filter)")
+    ap.add_argument("--derivative", default="tracking", help="kind thesis: tracking (default; "
+                    "the per-capture tracking filter) or smoothing (the thesis' eqs. 4.4-4.7)")
     ap.add_argument("--capture-rate", default="auto",
                     help="capture rate behind the stream (Hz), or auto (default): learned from "
                          "the stream; a number is checked against it")
@@ -306,7 +313,8 @@ def main(argv=None):
                 print("replay: --rate must be positive", file=sys.stderr)
                 return 2
             return replay_live(args.bag, args.rate, keep_stamps=args.keep_stamps)
-        cfg = build(EstimatorConfig, {"kind": args.kind, "capture_rate_hz": rate_arg,
+        cfg = build(EstimatorConfig, {"kind": args.kind, "derivative": args.derivative,
+                                      "capture_rate_hz": rate_arg,
                                       "capture_rate_lock": args.capture_rate_lock})
         res = replay_offline(Path(args.bag), cfg, Path(args.out) if args.out else None)
     except (BagError, ConfigError) as exc:
