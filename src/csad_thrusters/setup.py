@@ -21,6 +21,7 @@ setup(
         "console_scripts": [
             "allocator=csad_thrusters.node:main",
             "topspeed=csad_thrusters.topspeed:main",
+            "plot=csad_thrusters.plot:main",
         ],
     },
 )

@@ -1,0 +1,48 @@
+"""Per-thruster plots from a bag: the values read back are the values written."""
+import math
+
+import numpy as np
+import pytest
+
+
+def _write(bag, topic, msgs):
+    from rclpy.serialization import serialize_message
+    from csad_common.bag import BagWriter, qos_dict
+    with BagWriter(bag) as w:
+        w.add_topic(topic, "sensor_msgs/msg/JointState", [qos_dict()])
+        for k, m in enumerate(msgs):
+            w.write(topic, k * 10_000_000, serialize_message(m))
+
+
+def test_state_thrusters_read_back_and_plotted(tmp_path):
+    from csad_common.msgs import ns_to_stamp
+    from csad_thrusters.msgs import state_msg
+    from csad_thrusters.plot import plot, read_thrusters
+    msgs = [state_msg([0.01 * k * (i + 1) for i in range(6)], [20.0 + k] * 6,
+                      [0.1 * i + 0.001 * k for i in range(6)], ns_to_stamp(k * 10_000_000))
+            for k in range(200)]
+    run = tmp_path / "run"
+    _write(run / "bag", "/csad/state/thrusters", msgs)
+    d = read_thrusters(run)
+    assert d["topic"] == "state/thrusters"
+    assert d["t_s"] == pytest.approx(np.arange(200) * 0.01)
+    assert d["thrust_n"][57] == pytest.approx([0.1 * i + 0.057 for i in range(6)])
+    assert d["alpha_rad"][57] == pytest.approx([0.57 * (i + 1) for i in range(6)])
+    assert d["n_rps"][57] == pytest.approx([77.0] * 6)
+    f = plot(run)
+    assert f == run / "thrusters.png" and f.stat().st_size > 10000
+
+
+def test_commands_when_there_is_no_state_and_a_clear_error_without_either(tmp_path):
+    from csad_common.bag import BagError
+    from csad_common.msgs import ns_to_stamp
+    from csad_thrusters.msgs import command_msg
+    from csad_thrusters.plot import read_thrusters
+    msgs = [command_msg([math.pi / 4] * 6, [0.5] * 6, ns_to_stamp(k)) for k in range(10)]
+    _write(tmp_path / "b", "/x/thrusters/command", msgs)
+    d = read_thrusters(tmp_path / "b")
+    assert d["topic"] == "thrusters/command" and d["n_rps"] is None
+    assert d["thrust_n"].shape == (10, 6)
+    _write(tmp_path / "c", "/x/other", msgs)
+    with pytest.raises(BagError, match="no state/thrusters or thrusters/command"):
+        read_thrusters(tmp_path / "c")
