@@ -193,14 +193,19 @@ def plot_pareto(out: Outcome, path: Path, title: str):
 
 
 def _axis_x(values):
-    """Numbers to plot against: the value itself, or its place among the distinct values."""
+    """Numbers to plot against, tick labels (or None) and a note for the axis label: the value
+    itself; a vector's first element (an axis sampled lo..hi moves every element with it); or
+    the place among the distinct values."""
     if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values):
-        return list(values), None
+        return list(values), None, ""
+    if all(isinstance(v, (list, tuple)) and v and all(isinstance(x, (int, float)) for x in v)
+           for v in values):
+        return [float(v[0]) for v in values], None, "[0]"
     distinct = []
     for v in values:
         if v not in distinct:
             distinct.append(v)
-    return [distinct.index(v) for v in values], [_short(v) for v in distinct]
+    return [distinct.index(v) for v in values], [_short(v) for v in distinct], ""
 
 
 def plot_sensitivity(out: Outcome, axis: str, path: Path, title: str):
@@ -211,7 +216,7 @@ def plot_sensitivity(out: Outcome, axis: str, path: Path, title: str):
     cfgs = [c for c in out.configs if axis in c.point and c.rows]
     fig, axs = plt.subplots(1, 3, figsize=(14, 4.2))
     if cfgs:
-        xs, ticks = _axis_x([c.point[axis] for c in cfgs])
+        xs, ticks, note = _axis_x([c.point[axis] for c in cfgs])
         for ax, m in zip(axs, OBJECTIVES):
             for x, c in zip(xs, cfgs):
                 vals = [r[m] for r in c.rows if isinstance(r.get(m), (int, float))]
@@ -221,7 +226,7 @@ def plot_sensitivity(out: Outcome, axis: str, path: Path, title: str):
             if out.mark is not None and out.configs[out.mark].rows:
                 ax.axhline(out.configs[out.mark].mean(m), c="tab:red", ls="--", lw=1,
                            label="thesis' choice")
-            ax.set_xlabel(axis)
+            ax.set_xlabel(axis + note)
             ax.set_title(m.upper())
             ax.grid(True, alpha=0.3)
             if ticks:
