@@ -58,3 +58,30 @@ def test_recorder_topics_round_trip():
     assert data == "/a,/b,!/x"
     assert parse_recorder_topics(data) == ({"/a", "/b"}, {"/x"})
     assert parse_recorder_topics(format_recorder_topics(None, {"/y": "err"})) == ("*", {"/y"})
+
+
+def test_waits_for_the_recorder_to_subscribe_what_it_records(ros):
+    """The plant cannot see the link from another node to the recorder: the announcer waits
+    until the recorder (when there is one) has subscribed and matched each of its topics."""
+    from std_msgs.msg import String
+    from csad_common.qos import LATCHED
+    from csad_common.ready import RECORDER_TOPICS
+    ex = SingleThreadedExecutor()
+    needy = rclpy.create_node("needy", namespace="/t")
+    rec = rclpy.create_node("recorder")
+    src = rclpy.create_node("source", namespace="/t")
+    for n in (needy, rec, src):
+        ex.add_node(n)
+    src.create_publisher(WrenchStamped, "/t/x", DATA)
+    sub = needy.create_subscription(WrenchStamped, "/t/x", lambda m: None, DATA)
+    needy.create_publisher(WrenchStamped, "/t/out", DATA)
+    topics = rec.create_publisher(String, RECORDER_TOPICS, LATCHED)
+    topics.publish(String(data="*,!/t/x"))
+    ann = ReadyAnnouncer(needy, [sub])
+    _spin(ex, 2.0, until=lambda: ann.ready)
+    assert not ann.ready                      # the recorder has not subscribed /t/out
+    rec.create_subscription(WrenchStamped, "/t/out", lambda m: None, DATA)
+    _spin(ex, 5.0, until=lambda: ann.ready)
+    assert ann.ready
+    for n in (needy, rec, src):
+        n.destroy_node()

@@ -7,8 +7,11 @@ before the first sample the plant waits for the graph:
 
 - each node that must not miss the start (estimator, controller, guidance, metrics) names the
   subscriptions it needs; once each of them has matched at least one publisher, and every
-  publisher it has discovered on any of its subscribed topics is matched, it publishes its fully
-  qualified name once on ``/csad/ready`` (latched, so a plant that comes later still reads it);
+  publisher it has discovered on any of its subscribed topics is matched, and -- when a recorder
+  is on the graph -- the recorder has subscribed (and matched) each of its published topics that
+  it records, it publishes its fully qualified name once on ``/csad/ready`` (latched, so a plant
+  that comes later still reads it). The plant cannot see the links between two other nodes
+  (estimator -> recorder): under load a bag lost the first 1.4 s of a run without this;
 - the plant waits (``node.wait_ready``: the node names, or every announcer it sees when empty)
   for those announcements, and for its own links to be matched, before it publishes step 0.
 
@@ -51,18 +54,47 @@ class ReadyAnnouncer:
     matched publisher each and all its links are matched (see the module docstring)."""
 
     def __init__(self, node, required, period_s: float = 0.05):
+        from csad_common.qos import LATCHED
         self.node = node
         self.required = list(required)
         self.ready = False
+        self.recorder = None                 # (wanted, failed) from /recorder/topics
+        self.sub_rec = node.create_subscription(String, RECORDER_TOPICS, self._on_recorder,
+                                                LATCHED)
         self.pub = node.create_publisher(String, TOPIC, QOS)
         self.timer = node.create_timer(period_s, self._check,
                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def _on_recorder(self, msg):
+        self.recorder = parse_recorder_topics(msg.data)
+
+    def recorder_linked(self) -> bool:
+        """No recorder on the graph, or it has subscribed and matched every topic this node
+        publishes that it records (what it cannot record it names on /recorder/topics)."""
+        node = self.node
+        if node.count_publishers(RECORDER_TOPICS) == 0:
+            return True
+        if self.recorder is None:
+            return False
+        wanted, failed = self.recorder
+        for pub in node.publishers:
+            t = pub.topic_name
+            if t in RECORDER_SKIP or t in (TOPIC, "/rosout", "/parameter_events") or t in failed:
+                continue
+            if wanted != "*" and t not in wanted:
+                continue
+            infos = node.get_subscriptions_info_by_topic(t)
+            if not any(i.node_name == "recorder" for i in infos):
+                return False
+            if pub.get_subscription_count() < len(infos):
+                return False
+        return True
 
     def _check(self):
         if self.ready:
             return
         if all(s.get_publisher_count() > 0 for s in self.required) and \
-                links_matched(self.node):
+                links_matched(self.node) and self.recorder_linked():
             self.ready = True
             self.pub.publish(String(data=self.node.get_fully_qualified_name()))
             self.timer.cancel()
