@@ -188,6 +188,16 @@ def test_random_failures_are_seeded_and_independent_of_the_commands():
     a = schedule(3, [0.5] * 6)
     assert a == schedule(3, [1.2] * 6)
     assert a != schedule(4, [0.5] * 6)
+    # a caller's seed sequence: the same schedule after reset, whatever config.seed says
+    cfg = ThrusterModelConfig(failures=FailureConfig(rate_per_s=0.05, min_s=0.5, max_s=2.0))
+    m = ThrusterModel(cfg, np.random.SeedSequence(11))
+    runs = []
+    for _ in range(2):
+        for _ in range(3000):
+            m.step(DT)
+        runs.append([(f.kind, f.thruster, round(f.start_s, 6)) for f in m.failures])
+        m.reset()
+    assert runs[0] == runs[1] and runs[0]
     # 60 s x 6 thrusters x 0.05 /s: about 18 failures, all four kinds can occur
     assert 5 <= len(a) <= 40
 

@@ -102,8 +102,11 @@ def status_values(out: "ThrusterOutput") -> dict:
 class ThrusterModel:
     """The six azimuths with their dynamics, losses and failures (module docstring)."""
 
-    def __init__(self, config: ThrusterModelConfig):
+    def __init__(self, config: ThrusterModelConfig, seed_seq: np.random.SeedSequence | None = None):
+        """``seed_seq``: the random failures' stream from a caller's seed (a plant spawns one
+        from its own seed); without it, ``config.seed``."""
         self.config = config
+        self._seed = seed_seq if seed_seq is not None else config.seed
         th = config.thrusters
         self.geo, self.prop, self.loss = th.geometry, th.propeller, th.loss
         p = self.prop
@@ -131,7 +134,7 @@ class ThrusterModel:
         self.failures: list[Failure] = [Failure(f.kind, f.thruster, f.start_s, f.duration_s,
                                                 f.size) for f in self.scripted]
         self._active_prev: set = set()
-        self.rng = np.random.default_rng(self.config.seed)
+        self.rng = np.random.default_rng(self._seed)
         self.commands = 0
 
     # ---------------------------------------------------------------- input
