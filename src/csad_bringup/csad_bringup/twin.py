@@ -26,6 +26,8 @@ from csad_guidance.core import Guidance
 from csad_metrics.core import Metrics
 from csad_model.frames import roundtrip
 from csad_plant.core import Plant
+from csad_thrusters.allocation import Allocator
+from csad_thrusters.dynamics import failed_for_allocation
 
 from .profiles import Profile, load_profile
 
@@ -86,6 +88,13 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
     if isinstance(profile, Profile) and overrides:
         prof = load_profile(str(profile.path), **overrides)
     plant = Plant(prof.plant)
+    # six thrusters (plant thrusters.model six): the allocator between the controller and the
+    # plant, configured from the profile's allocator block (and overrides["allocator"]), and
+    # reconfigured when the plant reports thrusters failed (as the allocator node does from
+    # the plant's csad/thrusters status)
+    alloc_cfg = allocator_config(prof.path, overrides.get("allocator"))
+    alloc = Allocator(alloc_cfg) if plant.six else None
+    failed_seen = ()
     est = make_estimator(prof.estimator)
     ctl = Controller(prof.controller)
     gd = Guidance(prof.guidance)
@@ -147,7 +156,11 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                     out = ctl.step(t, eta_h, nu_h, target)
                 except ControllerError:
                     out = ctl.safe_step(t)
-            plant.command(out.tau_applied, t)
+            if alloc is not None:
+                a = alloc.allocate(out.tau_applied)
+                plant.command_thrusters(a.command_n, a.alpha_rad, t)
+            else:
+                plant.command(out.tau_applied, t)
             tau = out.tau_applied
             ref = out.reference if out.reference is not None else target.eta
             leg = g.leg
@@ -168,6 +181,11 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                          *gd.goal(), *gd.goal(), *ctl.tau_applied, *ctl.tau_desired, gd.leg,
                          met.e, -1))
         plant.advance()
+        if alloc is not None and plant.thruster_out is not None:
+            failed = failed_for_allocation(plant.thruster_out.active)
+            if failed != failed_seen:
+                failed_seen = failed
+                alloc = Allocator(_with_failed(alloc_cfg, failed), alloc.alpha)
         if progress is not None and plant.t >= next_progress:
             next_progress += 1.0
             progress(plant.t, gd.leg)
@@ -181,6 +199,20 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
         leg_switch_steps=switches, log=arr, faults=faults,
         estimator=est.diagnostics() if feedback == "estimator" else {},
         controller=ctl.diagnostics())
+
+
+def allocator_config(profile_path, overrides=None):
+    """The allocator's configuration from a profile file's ``allocator`` block."""
+    from csad_model.config import build, ros_parameters
+    from csad_thrusters.config import AllocatorConfig
+    values = ros_parameters(profile_path, "allocator")
+    values.update(overrides or {})
+    return build(AllocatorConfig, values)
+
+
+def _with_failed(cfg, reported):
+    from dataclasses import replace
+    return replace(cfg, failed=tuple(sorted(set(int(i) for i in cfg.failed) | set(reported))))
 
 
 def format_table(results, *, reference=False) -> str:

@@ -4,6 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from csad_model.config import ConfigError, param
+from csad_thrusters.config import ThrusterModelConfig
 
 FAULT_TYPES = ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit")
 #: Scripted fault type codes (FaultConfig.scripted).
@@ -32,7 +33,14 @@ class DynamicsConfig:
 
 @dataclass(frozen=True)
 class ThrusterConfig:
-    """The commanded force is held between commands, limited, optionally lagged."""
+    """The commanded force is held between commands, limited, optionally lagged; or, with
+    ``model: six``, CSAD's six azimuths (``PlantConfig.azimuths``, csad_thrusters): the plant
+    takes per-thruster commands and integrates the thrusters' tau = B(alpha) f."""
+
+    model: str = param("generalized", "thrusters: generalized (the force per DOF, limited and "
+                       "lagged, as the thesis profiles) or six (CSAD's six azimuths: "
+                       "per-thruster commands, propeller and azimuth dynamics, losses, "
+                       "failures; csad_thrusters)", choices=("generalized", "six"))
 
     limit: tuple = param((3.436, 1.979, 1.728),
                          "largest force per DOF (N, N, N m): the thrust that holds the measured "
@@ -145,5 +153,6 @@ class PlantConfig:
                       hi=2**31 - 1)
     dynamics: DynamicsConfig = DynamicsConfig()
     thrusters: ThrusterConfig = ThrusterConfig()
+    azimuths: ThrusterModelConfig = ThrusterModelConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     mocap: MocapConfig = MocapConfig()

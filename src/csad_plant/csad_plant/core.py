@@ -18,6 +18,7 @@ from csad_model import rk4_step, ssa
 from csad_model.frames import ns_to_s
 from csad_model.integrate import METHODS
 
+from csad_thrusters.dynamics import ThrusterModel
 from .config import FAULT_CODES, PlantConfig
 
 #: Faults that change a number of captures (not a stretch of time).
@@ -345,7 +346,11 @@ class Plant:
         self.dt = self.dt_ns * 1e-9
         self._step_fn = METHODS[d.method]
         ss = np.random.SeedSequence(config.seed)
-        s_mocap, s_dist = ss.spawn(2)
+        # a third child for the thrusters' failures: the first two streams stay as they were
+        s_mocap, s_dist, s_thr = ss.spawn(3)
+        self.six = config.thrusters.model == "six"
+        self.azimuths = ThrusterModel(config.azimuths, s_thr) if self.six else None
+        self.thruster_out = None
         self.mocap = Mocap(config.mocap, d.rate_hz, s_mocap)
         self._dist_n = Normals(np.random.default_rng(s_dist))
         self._gm_on = any(x > 0.0 for x in config.disturbance.gm_sigma)
@@ -365,11 +370,18 @@ class Plant:
         self.gm = [0.0, 0.0, 0.0]
         self.commands = 0
         self.clamped = 0              # commands beyond thrusters.max_force, clamped
+        if getattr(self, "azimuths", None) is not None:
+            self.azimuths.reset()
+            self.thruster_out = None
         self.diverged: str | None = None
 
     # ------------------------------------------------------------------ thrusters
     def command(self, tau_body, t_s: float):
         """A new thrust command (held until the next one). Non-finite values are refused."""
+        if self.six:
+            raise ValueError("this plant has six thrusters (thrusters.model six): it takes "
+                             "per-thruster commands (command_thrusters), not a generalized "
+                             "force")
         tx, ty, tn = float(tau_body[0]), float(tau_body[1]), float(tau_body[2])
         if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tn)):
             raise ValueError(f"non-finite thrust command {(tx, ty, tn)} refused; last valid "
@@ -393,8 +405,27 @@ class Plant:
         self.timed_out = False
         self.commands += 1
 
+    def command_thrusters(self, thrust_n, alpha_rad, t_s: float):
+        """Per-thruster commands (``thrusters.model: six``): open-water thrust (N, signed) and
+        azimuth (rad) per thruster, held until the next. Non-finite values are refused."""
+        if not self.six:
+            raise ValueError("per-thruster commands need thrusters.model six; this plant takes "
+                             "the generalized force")
+        self.azimuths.command(thrust_n, alpha_rad)
+        self.t_last_cmd = t_s
+        self.timed_out = False
+        self.commands += 1
+
     def _thrust(self):
         th = self.config.thrusters
+        if self.six:
+            if self.t_last_cmd is None or self.t - self.t_last_cmd > th.timeout_s:
+                if self.t_last_cmd is not None:
+                    self.timed_out = True
+                self.azimuths.command([0.0] * 6)
+            out = self.thruster_out = self.azimuths.step(self.dt)
+            self.tau_thrust = out.tau_body
+            return self.tau_thrust
         target = self.tau_cmd
         if self.t_last_cmd is not None and self.t - self.t_last_cmd > th.timeout_s:
             target = (0.0, 0.0, 0.0)

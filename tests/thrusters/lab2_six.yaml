@@ -1,0 +1,64 @@
+# TEST-ONLY profile (tests/thrusters): lab2 with the plant's six thrusters and the allocator.
+# Lab session 2 (May 2018): lab-2 model and Table 4.6 gains, estimator in the loop,
+# lab-like Qualisys faults (50 Hz capture, fitted to the 2017 logs with `ros2 run csad_plant
+# calibrate`, which prints the two side by side).
+# The plant is Appendix A.3 as printed (lab2_asym: Y_rd != N_vd); the controller's model is
+# Table 4.4 (lab2_table44, symmetrised), the model the thesis printed for session 2: a real
+# model mismatch in the cross terms.
+/**/plant:
+  ros__parameters:
+    seed: 1
+    dynamics: {vessel: lab2_asym, delta: 1.0, sigma: 1.0, rho: 1.0, rate_hz: 100.0}
+    # CSAD's six azimuths at the fixed angles (csad_thrusters) instead of the generalized force
+    thrusters: {model: six, timeout_s: 1.0}
+    mocap:
+      capture_rate_hz: 50.0
+      noise_enabled: true
+      # noise, freezes and jumps from `ros2 run csad_plant calibrate` against the 2017 logs:
+      # real noise std about 0.5 mm (x) and 1.4 mm (y); 4.8 freezes a minute, median 4 and
+      # longest 26 identical samples (emulated: 5.0 a minute, median 6, longest 24)
+      noise:
+        pos_filtered: [1.0e-10, 4.0e-10, 1.0e-10]
+        pos_added: [2.0e-9, 1.5e-8, 1.0e-9]
+      faults:
+        freeze_rate: 0.07
+        freeze_min_s: 0.02
+        freeze_max_s: 0.3
+        freeze_distribution: pareto
+        jump_rate: 0.02
+        jump_size_m: 0.01
+        dropout_rate: 0.0
+/**/estimator:
+  ros__parameters:
+    kind: thesis
+    vessel: lab2_table44
+    capture_rate_hz: 50.0
+/**/controller:
+  ros__parameters:
+    actuator_limit: [3.436, 1.979, 1.728]   # the plant's thrusters.limit: above it, WARN
+    law: l1
+    handling: mrs
+    vessel: lab2_table44
+    control_period_s: 0.1
+    l1: {l2: 45.23893421169302}
+    mrs:
+      sat_m: [2.88, 1.60, 1.36]
+      sat_r: [2.88, 1.60, 1.36]
+      K: [5.0, 2.78, 2.36]
+    cg:
+      K_a: [0.01, 0.01, 0.05]
+      K_b: [0.05, 0.05, 0.01]
+/**/guidance:
+  ros__parameters:
+    size_m: 2.0
+    origin: [0.0, 0.0, 0.0]
+/**/metrics:
+  ros__parameters:
+    max_time_s: 900.0
+/**/pipeline:
+  ros__parameters:
+    feedback: estimator   # estimator | measured (the plant's noisy pose and velocity) | truth
+/**/allocator:
+  ros__parameters:
+    method: pinv
+    saturation: redistribute
