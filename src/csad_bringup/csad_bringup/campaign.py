@@ -193,11 +193,11 @@ NOISE_42_SHORT = ("the lab-1 set-up's 20 Hz capture makes L1's predictor turn th
                   "estimate into a noisy force (see the first claim of this table).")
 NOISE_42 = ("the lab-1 set-up's 20 Hz capture makes the thesis estimator's velocity a "
             "staircase that L1's high-gain predictor (L2 = 4.8 pi) turns into a noisy force: "
-            "L1's IADC is 1407 +- 312 over 3 seeds (38 with truth feedback, seed 1), its run "
-            "lasts 580 +- 134 s against NP-NV's 424 s (275 s with truth feedback): the ship "
-            "dithers at the corners and the legs settle late, by an amount that varies much "
-            "from seed to seed. The thesis' lab L1 was noisy too (IADC 256 against NP-NV's "
-            "96) but not slowed.")
+            "L1's IADC is about three times NP-NV's and its run is longer, by an amount that "
+            "varies much from seed to seed (the ship dithers at the corners and the legs "
+            "settle late). With truth feedback the same L1 run (seed 1) has IADC 38 and "
+            "lasts 275 s, against 1658 and 549 s with the estimator. The thesis' lab L1 was "
+            "noisy too (IADC 256 against NP-NV's 96) but not slowed.")
 
 ADAPTIVE_33 = ("L1 unconstr.", "L1 MRS", "I&I unconstr.", "I&I MRS")
 
@@ -276,9 +276,9 @@ CLAIMS = [
     Claim("4.2", "Rate x1.5 reduces IADC by about 11 % against x1.2", "Section 4.2.1",
           change("L1 MRS1.5", "L1 MRS1.2", "iadc", -0.25, -0.03),
           why="a larger rate limit lets more of L1's noisy force through the MRS (the "
-              "held reading clips each law update at sat_r), so the wear rises with it "
-              "(+33 % here), as the MRS model implies; the thesis' fall compares two single "
-              "lab runs."),
+              "held reading clips each law update at sat_r), so on average the wear does not "
+              "fall with it, as the MRS model implies; the thesis' fall compares two single "
+              "lab runs, and ours varies from seed to seed."),
     Claim("4.2", "I&I deteriorates the tracking against NP-NV (IAE above) and is slower "
           "(by almost 150 s)", "Section 4.2.2",
           every(lower("NP-NV", "I&I unconstr.", "iae"), lower("NP-NV", "I&I unconstr.", "time_s")),
@@ -300,7 +300,7 @@ CLAIMS = [
           why="the energy falls by about a third here, close to the thesis' 41 %."),
     Claim("4.5", "The up-scaled L2 reduces IADC by 38 % (claim checked: a fall of 20 to "
           "60 %)", "Section 4.3.3", change("L2 14.4 pi", "L2 4.8 pi", "iadc", -0.60, -0.20),
-          why="the wear falls, by less (about a sixth): with the rewritten estimator of "
+          why="the wear falls, by less than in the thesis: with the rewritten estimator of "
               "session 2 our L1's IADC comes mostly from the law's response to the corners, "
               "which L2 does not change, and less from predictor noise."),
     # ---------------------------------------------------------------- Table 4.7
@@ -321,15 +321,15 @@ CLAIMS = [
     Claim("4.7", "With limits [5, 5, 3] the IADC is similar to NP-NV's (within 20 %)",
           "Section 4.4.1", similar("L1 MRS high", "NP-NV", "iadc", 0.20),
           why="our MRS (the held reading of d(tau_c), actuators.py) removes more of the "
-              "law's rate than the thesis' did, so even with high limits L1-MRS stays well "
+              "law's rate than the thesis' did, so with high limits L1-MRS can stay well "
               "below NP-NV's wear."),
     Claim("4.7", "L1-CG has far lower IAE (-70 %) and IAEW (-87 %) than NP-NV (against the "
           "governed reference eta_i; ERRATA)", "Section 4.4.1",
           every(change_ref("L1 CG", "NP-NV", "iae", -1.0, -0.40),
                 change_ref("L1 CG", "NP-NV", "iaew", -1.0, -0.40)),
           why="the IAE against eta_i is far below NP-NV's, the IAEW is not: IAEW = IAE x "
-              "energy (eq. 2.90), and the governed run, 2.3 times as long, uses about 2.8 "
-              "times NP-NV's energy. Against the target (the headline) both are higher."),
+              "energy (eq. 2.90), and the governed run, well over twice as long, uses well "
+              "over twice NP-NV's energy. Against the target (the headline) both are higher."),
     Claim("4.7", "L1-CG lengthens the run by about 200 s (claim checked: +100 to +400 s "
           "against NP-NV)", "Section 4.4.1", None),
     Claim("4.7", "L1 has consistently lower run times than NP-NV (every L1 variant without "
@@ -337,7 +337,7 @@ CLAIMS = [
           every(*[lower(a, "NP-NV", "time_s") for a in ("L1 unconstr.", "L1 MRS",
                                                          "L1 MRS high")]),
           why="unconstrained L1 and L1-MRS high are faster, L1-MRS (Table 4.6 limits) is "
-              "about 3 % slower: its rate limits hold the force back at the corners."),
+              "a few per cent slower: its rate limits hold the force back at the corners."),
 ]
 
 
@@ -353,7 +353,8 @@ CLAIMS = [c if c.check is not None else Claim(c.table, c.text, c.where, _cg_time
 
 
 #: Our reproduction's verdict per claim (by the start of its text) where it is the same on
-#: each of seeds 1, 2, 3 and on their mean (campaign --seeds 3); the others are left None.
+#: each of seeds 1, 2, 3 and on their mean (campaign --seeds 3 of 2026-12-13 23:00 UTC,
+#: docs/campaign.md); the others are left None.
 EXPECT = {
     "I&I unconstrained has the lowest IAE": True,
     "All the adaptive controllers reduce": False,
@@ -370,7 +371,6 @@ EXPECT = {
     "L1-MRS (rate x1.2) follows": False,
     "L1-MRS is faster than NP-NV": False,
     "The MRS reduces IAEW compared": True,
-    "Rate x1.5 reduces IADC": False,
     "I&I deteriorates the tracking": False,
     "I&I-MRS lowers IADC": True,
     "I&I-MRS still has a higher energy": True,
@@ -383,7 +383,7 @@ EXPECT = {
     "The MRS reduces L1's energy": True,
     "With limits [5, 5, 3] the ship tracks": False,
     "The higher allowance increases IAEW": True,
-    "With limits [5, 5, 3] the IADC": False,
+    "With limits [5, 5, 3] the IADC": True,
     "L1-CG has far lower IAE": False,
     "L1-CG lengthens the run": True,
     "L1 has consistently lower run times": False,
