@@ -49,10 +49,16 @@ def build_graph(profile: str = "lab2", *, namespace: str = "/csad", overrides=No
     from csad_guidance.node import GuidanceNode
     from csad_metrics.node import MetricsNode
     from csad_plant.node import PlantNode
+    from csad_thrusters.node import AllocatorNode
     classes = {"plant": PlantNode, "estimator": EstimatorNode, "controller": ControllerNode,
-               "guidance": GuidanceNode, "metrics": MetricsNode}
+               "guidance": GuidanceNode, "metrics": MetricsNode, "allocator": AllocatorNode}
     overrides = overrides or {}
     feedback = ros_parameters(profile_path(profile), "pipeline").get("feedback", "estimator")
+    plant_values = {**ros_parameters(profile_path(profile), "plant"),
+                    **overrides.get("plant", {})}
+    if plant_values.get("thrusters.model") == "six" and "allocator" not in nodes:
+        # CSAD's six thrusters: the allocator between the controller and the plant
+        nodes = (*nodes, "allocator")
     remaps = remaps_for(feedback)
     out = {}
     for name in nodes:

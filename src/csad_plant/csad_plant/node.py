@@ -4,6 +4,14 @@ Publishes ``/clock`` (lockstep), ``qualisys/pose``, ``state/truth``, ``sim/measu
 thesis' noisy pose and velocity, when enabled), ``/diagnostics``; subscribes ``control/tau``;
 service ``~/reset`` (std_srvs/Trigger).
 
+With CSAD's six thrusters (``thrusters.model: six``, csad_thrusters) it takes
+``thrusters/command`` (sensor_msgs/JointState stamped with the force it answers: position =
+azimuth, effort = thrust per thruster; the allocator node publishes it) instead of
+``control/tau``, in the same handshake, and publishes ``state/thrusters`` (JointState stamped
+t_k: azimuth, shaft speed in rad/s, effective thrust) and a ``csad/thrusters`` status on
+``/diagnostics`` (``failed``: the thrusters an allocator should leave out) when a thruster
+failure starts or ends, before the sample's pose, and with every health report.
+
 Lockstep handshake (docs/LOCKSTEP.md): for sample k the plant publishes ``/clock`` = t_k, then
 the truth and the measurement stamped t_k, then spins until a ``control/tau`` stamped exactly t_k
 arrives (the answer to that measurement) or ``lockstep_timeout_s`` of wall time passes (a
@@ -25,6 +33,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from sensor_msgs.msg import JointState
 
 from csad_common import diagnostics as dg
 from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
@@ -37,6 +46,9 @@ from csad_common.spin import run as run_node
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp
 from csad_common.stats import RollingStats
 from csad_model.config import param
+
+from csad_thrusters.dynamics import status_values as thruster_status_values
+from csad_thrusters.msgs import command_from_msg, state_msg
 
 from .config import PlantConfig
 from .core import Plant
@@ -83,7 +95,16 @@ class PlantNode(Node):
         self.pub_truth = self.create_publisher(Odometry, "state/truth", DATA)
         self.pub_meas = self.create_publisher(Odometry, "sim/measurement", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
-        self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        self.six = self.plant.six
+        if self.six:
+            self.cmd_topic = "thrusters/command"
+            self.sub_tau = self.create_subscription(JointState, self.cmd_topic,
+                                                    self._on_thrusters, DATA)
+            self.pub_thr = self.create_publisher(JointState, "state/thrusters", DATA)
+        else:
+            self.cmd_topic = "control/tau"
+            self.sub_tau = self.create_subscription(WrenchStamped, self.cmd_topic, self._on_tau,
+                                                    DATA)
         self.srv_reset = self.create_service(Trigger, "~/reset", self._on_reset)
         self.recorder_ns = None
         self.sub_rec = self.create_subscription(Clock, "/recorder/progress",
@@ -130,7 +151,20 @@ class PlantNode(Node):
             self.counts["refused_frame"] += 1
             self.last_refusal = f"thrust in frame '{msg.header.frame_id}', expected '{BODY}'"
             return
-        stamp = stamp_to_ns(msg.header.stamp)
+        self._take(stamp_to_ns(msg.header.stamp), lambda: self.plant.command(tau, self.plant.t))
+
+    def _on_thrusters(self, msg: JointState):
+        try:
+            thrust, alpha = command_from_msg(msg)
+        except ValueError as exc:
+            self.counts["refused_nonfinite"] += 1
+            self.last_refusal = str(exc)
+            return
+        self._take(stamp_to_ns(msg.header.stamp),
+                   lambda: self.plant.command_thrusters(thrust, alpha, self.plant.t))
+
+    def _take(self, stamp: int, apply):
+        """The stamp policy and the lockstep answer, for either kind of command."""
         # in lockstep the plant's clock is the sample time, known from t = 0 on (max(.., 1):
         # check_stamp treats 0 as "no clock yet")
         now_ns = max(self.plant.k * self.ns, 1) if self.lockstep else \
@@ -146,16 +180,16 @@ class PlantNode(Node):
             if self.awaited_ns is not None and stamp == self.awaited_ns and not self.answered:
                 self.answered = True
                 self.counts["answers"] += 1
-                self.plant.command(tau, self.plant.t)
+                apply()
             elif self.awaited_ns is None or stamp != self.awaited_ns:
                 # an answer to another sample: too late (or early); the thrust it carries is
                 # taken only if it is the newest command we have
                 self.counts["late_answers"] += 1
                 if self.awaited_ns is None or stamp > self._last_cmd_ns:
-                    self.plant.command(tau, self.plant.t)
+                    apply()
                     self._last_cmd_ns = stamp
         else:
-            self.plant.command(tau, self.plant.t)
+            apply()
             self.counts["answers"] += 1
             # from the sample the answer was computed on (its stamp) to the force applied now
             if self.counts["samples"] >= 100:
@@ -205,6 +239,12 @@ class PlantNode(Node):
         p = self.plant
         meas, started = p.measure()
         self.pub_truth.publish(odom_msg(p.eta, p.nu, stamp))
+        if self.six and p.thruster_out is not None:
+            out = p.thruster_out
+            self.pub_thr.publish(state_msg(out.alpha_rad, out.n_rps, out.thrust_n, stamp))
+            if out.started or out.ended:
+                # before the pose: the allocator reconfigures before it answers this sample
+                self._thruster_status(stamp)
         for f in started:
             self.counts["faults"] += 1
             self.pub_diag.publish(dg.array(stamp, dg.status(
@@ -248,6 +288,16 @@ class PlantNode(Node):
             vals.update(self.latency.summary_ms("latency"))
             vals.update(self.period.summary_ms("period"))
         self.pub_diag.publish(dg.array(stamp, dg.status("csad/plant", level, msg, vals)))
+        if self.six and self.plant.thruster_out is not None:
+            self._thruster_status(stamp)
+
+    def _thruster_status(self, stamp):
+        out = self.plant.thruster_out
+        vals = thruster_status_values(out)
+        level = dg.WARN if out.active else dg.OK
+        msg = (", ".join(f"thruster {f.thruster + 1} {f.kind}" for f in out.active)
+               or "all thrusters well")
+        self.pub_diag.publish(dg.array(stamp, dg.status("csad/thrusters", level, msg, vals)))
 
     # ------------------------------------------------------------------ realtime
     def _realtime_step(self):
@@ -295,7 +345,7 @@ class PlantNode(Node):
                 ex.spin_once(timeout_sec=0.02)
             return False
 
-        wait(lambda: self.count_publishers("control/tau") > 0 and
+        wait(lambda: self.count_publishers(self.cmd_topic) > 0 and
              self.count_subscribers("qualisys/pose") + self.count_subscribers("sim/measurement")
              + self.count_subscribers("state/truth") > 0)
         # a recorder on the graph must have subscribed every topic of the run that it records
