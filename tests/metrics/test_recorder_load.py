@@ -46,8 +46,9 @@ while time.monotonic() - t0 < seconds:
         pubs['/diagnostics'].publish(d); count['/diagnostics'] += 1
     k += 1
     due = t0 + k * 1e-3                   # 1 kHz /clock, 500 Hz pose, 50 Hz diagnostics
-    if due > time.monotonic():
-        time.sleep(due - time.monotonic())
+    wait_s = due - time.monotonic()       # read the clock once: it may pass due in between
+    if wait_s > 0:
+        time.sleep(wait_s)
 print(json.dumps(count), flush=True)
 time.sleep(float(sys.argv[2]))            # stay: the recorder may still be catching up
 """
