@@ -207,3 +207,14 @@ def test_l2_study_is_table_4_5_of_the_campaign(tmp_path, pinned_env):
         assert x["seed"] == 2
         for m in ("iae", "iaew", "iadc"):
             assert f"{x[m]:.4f}" == t[m], (t["controller"], m)
+
+
+def test_campaign_delegates_a_study_to_the_engine(tmp_path, pinned_env):
+    from csad_bringup.study_table import read_rows
+    r = subprocess.run(["ros2", "run", "csad_bringup", "campaign", "--study", "l2", "--seeds",
+                        "1", "--max-time", "10", "--serial", "--out", str(tmp_path / "o"),
+                        "--no-progress", "--no-plots"],
+                       env=pinned_env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "study l2: 3 runs (2 distinct)" in r.stdout
+    assert len(read_rows(tmp_path / "o" / "results.csv")) == 2

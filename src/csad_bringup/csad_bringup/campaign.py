@@ -530,6 +530,10 @@ def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     if "--ros-args" in argv:
         argv = argv[:argv.index("--ros-args")]
+    if any(a == "--study" or a.startswith("--study=") for a in argv):
+        # campaign --study NAME [--scheduler tcp://HOST:PORT] ...: the study engine (dask)
+        from .study import main as study_main
+        return study_main(argv)
     ap = argparse.ArgumentParser(prog="campaign", description=__doc__.split("\n\n")[1])
     ap.add_argument("--seeds", type=int, default=5, help="Monte Carlo seeds (1..N)")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
