@@ -31,7 +31,7 @@ from csad_common import stamps
 from csad_common.msgs import (LOST_VARIANCE, finite, odom_to_state, stamp_to_ns, stamp_to_s,
                               target_from_msg, target_msg, wrench_msg, ns_to_stamp)
 from csad_common.params import ConfigParameters
-from csad_common.qos import DATA, DIAG
+from csad_common.qos import DATA, DIAG, REALTIME_INPUT
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
@@ -64,10 +64,13 @@ class ControllerNode(Node):
         self.pub_taud = self.create_publisher(WrenchStamped, "control/tau_desired", DATA)
         self.pub_ref = self.create_publisher(MultiDOFJointTrajectory, "guidance/reference", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        # lockstep: deep reliable queues (every message counts); real time: best effort with a
+        # small depth, so best-effort and reliable publishers both connect and nothing waits
+        qos_in = DATA if self.get_parameter("use_sim_time").value else REALTIME_INPUT
         self.sub_est = self.create_subscription(Odometry, "state/estimate", self._on_estimate,
-                                                DATA)
+                                                qos_in)
         self.sub_tgt = self.create_subscription(MultiDOFJointTrajectory, "guidance/target",
-                                                self._on_target, DATA)
+                                                self._on_target, qos_in)
         self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt])
         self.estimates: OrderedDict[int, tuple] = OrderedDict()
         self.targets: OrderedDict[int, tuple] = OrderedDict()

@@ -39,7 +39,7 @@ from csad_common import diagnostics as dg
 from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
-from csad_common.qos import CLOCK, DATA, DIAG, LATCHED
+from csad_common.qos import CLOCK, DATA, DIAG, LATCHED, REALTIME_INPUT
 from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
                                parse_recorder_topics)
 from csad_common.spin import run as run_node
@@ -96,15 +96,17 @@ class PlantNode(Node):
         self.pub_meas = self.create_publisher(Odometry, "sim/measurement", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         self.six = self.plant.six
+        # lockstep: deep reliable queues; real time: best effort, small depth (see qos.py)
+        qos_in = DATA if self.lockstep else REALTIME_INPUT
         if self.six:
             self.cmd_topic = "thrusters/command"
             self.sub_tau = self.create_subscription(JointState, self.cmd_topic,
-                                                    self._on_thrusters, DATA)
+                                                    self._on_thrusters, qos_in)
             self.pub_thr = self.create_publisher(JointState, "state/thrusters", DATA)
         else:
             self.cmd_topic = "control/tau"
             self.sub_tau = self.create_subscription(WrenchStamped, self.cmd_topic, self._on_tau,
-                                                    DATA)
+                                                    qos_in)
         self.srv_reset = self.create_service(Trigger, "~/reset", self._on_reset)
         self.recorder_ns = None
         self.sub_rec = self.create_subscription(Clock, "/recorder/progress",
