@@ -26,7 +26,7 @@ from csad_common.bag import BagError, BagWriter, qos_dict
 from csad_common.msgtypes import message_class
 from csad_common.qos import LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
-from csad_common.spin import make_executor
+from csad_common.spin import make_executor, watch_parent
 
 SKIP = RECORDER_SKIP
 
@@ -164,6 +164,9 @@ def main(argv=None):
         stop["flag"] = True
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
+    # the recorder ends (closing its bag) with the run that started it, also under the real
+    # ros2cli, where the shim's PR_SET_PDEATHSIG is not there: CSAD_PARENT_PID -> SIGTERM
+    watch_parent()
     node = None
     ex = None
     try:
