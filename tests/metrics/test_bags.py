@@ -139,14 +139,19 @@ def test_recorder_crash_safety_and_clean_close(tmp_path, sig):
     rec = subprocess.Popen(["ros2", "run", "csad_metrics", "record", "-o", str(bag)],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                            start_new_session=True)
-    pub = subprocess.Popen([sys.executable, "-c", _publisher_script(100, 4.0)],
-                           stdout=subprocess.PIPE, text=True)
-    lines = pub.communicate(timeout=60)[0].split()
-    published = int(lines[-2])
-    time.sleep(1.0)
-    t0 = time.monotonic()
-    os.killpg(rec.pid, sig)
-    rec.wait(timeout=10)
+    try:
+        pub = subprocess.Popen([sys.executable, "-c", _publisher_script(100, 4.0)],
+                               stdout=subprocess.PIPE, text=True)
+        lines = pub.communicate(timeout=60)[0].split()
+        published = int(lines[-2])
+        time.sleep(1.0)
+        t0 = time.monotonic()
+        os.killpg(rec.pid, sig)
+        rec.wait(timeout=10)
+    finally:                                # the recorder is in its own session: never leave it
+        if rec.poll() is None:
+            os.killpg(rec.pid, signal.SIGKILL)
+            rec.wait()
     closed_in = time.monotonic() - t0
     reader = BagReader(bag)          # the mcap library's stream reader, record by record
     got = sum(1 for m in reader.messages() if m.topic == "/csad/qualisys/pose")

@@ -100,11 +100,15 @@ def _root_tmpfs(path: Path, size: str):
     r = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
                        capture_output=True, text=True)
     if r.returncode != 0:
+        if os.environ.get("CI"):            # CI runs as root: a skip there would hide the test
+            pytest.fail(f"cannot mount a tmpfs as root in CI: {r.stderr.strip()}")
         pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
 
 
 def _umount(path: Path):
-    subprocess.run(["umount", str(path)], check=True)
+    r = subprocess.run(["umount", str(path)], capture_output=True, text=True)
+    if r.returncode != 0:                   # busy: detach lazily, never mask the test's error
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
 def test_disk_full_for_real_writer(tmp_path):

@@ -143,13 +143,15 @@ def test_sigkill_of_a_writer_under_load_then_reindex(tmp_path, split_s):
                          stdout=subprocess.PIPE, text=True)
     progress = []
     deadline = time.monotonic() + 60
-    for line in p.stdout:
-        progress.append(tuple(float(x) for x in line.split()))
-        if progress[-1][1] > 2.5 or time.monotonic() > deadline:
-            break
-    p.send_signal(signal.SIGKILL)
-    p.wait(timeout=10)
-    p.stdout.close()
+    try:
+        for line in p.stdout:
+            progress.append(tuple(float(x) for x in line.split()))
+            if progress[-1][1] > 2.5 or time.monotonic() > deadline:
+                break
+    finally:                                # never leave the writer filling the disk
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=10)
+        p.stdout.close()
     t_kill = progress[-1][1]
     before = BagReader(bag)
     n_before = sum(1 for _ in before.messages())

@@ -31,10 +31,12 @@ def netns(*args):
 def hosts():
     prefix = f"t{os.getpid() % 100000}"
     netns("down", prefix)
-    r = netns("up", prefix)
-    assert r.returncode == 0, r.stderr
-    yield prefix, r.stdout.strip()
-    netns("down", prefix)
+    try:
+        r = netns("up", prefix)
+        assert r.returncode == 0, r.stderr
+        yield prefix, r.stdout.strip()
+    finally:                                # a half-made "up" is taken down too
+        netns("down", prefix)
 
 
 def _rx_bytes(prefix):

@@ -65,11 +65,13 @@ def netns(*args):
 def hosts():
     prefix = f"i{os.getpid() % 100000}"
     netns("down", prefix)
-    r = netns("up", prefix)
-    assert r.returncode == 0, r.stderr
-    shore, vessel = r.stdout.strip().split(",")
-    yield shore, vessel
-    netns("down", prefix)
+    try:
+        r = netns("up", prefix)
+        assert r.returncode == 0, r.stderr
+        shore, vessel = r.stdout.strip().split(",")
+        yield shore, vessel
+    finally:                                # a half-made "up" is taken down too
+        netns("down", prefix)
 
 
 def _attack(shore, vessel, victim_env):

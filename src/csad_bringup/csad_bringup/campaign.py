@@ -541,6 +541,9 @@ def main(argv=None):
     ap.add_argument("--max-time", type=float, default=1500.0)
     ap.add_argument("--tables", nargs="+", choices=TABLES, default=list(TABLES),
                     help="the tables to run (default: all)")
+    ap.add_argument("--study", metavar="NAME", help="run a study (thesis, l2, or a file of "
+                    "config/studies) on the Dask study engine instead: "
+                    "`ros2 run csad_bringup study --help` lists its options (--scheduler ...)")
     args = ap.parse_args(argv)
     idxs = [i for i, c in enumerate(CASES) if c[0] in args.tables]
     md = run_campaign(list(range(1, args.seeds + 1)), args.jobs, Path(args.out), args.max_time,
