@@ -174,3 +174,56 @@ def test_one_future_stamp_in_a_stream_is_refused_without_a_gap(kind):
     for k in list(range(500)) + list(range(700, 900)):
         e = est.step(k * 0.01, pose(k))
     assert est.counters.refused_stamp_jump == 1 and e.answered and e.t_s == pytest.approx(8.99)
+
+
+def _moving(t):
+    """A slow circle-like path: the truth of the burst tests (x, y in m, psi in rad)."""
+    return (0.5 * math.sin(0.05 * t), 0.3 * (1.0 - math.cos(0.04 * t)),
+            0.5 + 0.2 * math.sin(0.03 * t))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_heading_flipped_by_pi_for_a_second_leaves_no_offset(kind):
+    """A rigid body flipped by pi for 1 s (every sample: accepted as a persisting jump) and
+    back: the heading comes back through +-pi, 2 pi away in the unwrapped heading. That is no
+    offset; before the fix the published heading turned once round at the recovery rate (an
+    error of 2-3 rad 10 s later)."""
+    est = make_estimator(build(EstimatorConfig, {"kind": kind}))
+    held = None
+    for k in range(4000):                       # 40 s at 100 Hz, 50 Hz capture
+        t = k * 0.01
+        if k % 2 == 0:
+            held = _moving(t)
+        x, y, psi = held
+        if 2000 <= k < 2100:
+            psi += math.pi
+        e = est.step_pose(t, x, y, *yaw_to_quat(psi))
+        if t >= 31.0:                           # 10 s after the last flipped sample
+            truth = _moving(t)
+            assert abs(ssa(e.eta_ned[2] - truth[2])) < 3e-3, (t, e.eta_ned[2], truth[2])
+            assert abs(e.eta_ned[0] - truth[0]) < 3e-3 and abs(e.eta_ned[1] - truth[1]) < 3e-3
+
+
+def test_a_burst_of_future_stamps_does_not_stop_the_estimates():
+    """One second of poses stamped 10 s ahead (offline replay has no clock, so consecutive
+    future stamps confirm each other): when the stream comes back on its true time, the
+    estimator starts again from it instead of refusing 9 s of true samples as old."""
+    est = make_estimator(build(EstimatorConfig, {}))
+    held = None
+    answered_true = []
+    for k in range(4000):
+        t = k * 0.01
+        if k % 2 == 0:
+            held = _moving(t)
+        stamp = t + 10.0 if 2000 <= k < 2100 else t
+        e = est.step_pose(stamp, held[0], held[1], *yaw_to_quat(held[2]))
+        if k >= 2100 and e.answered and abs(e.t_s - t) < 1e-9:
+            answered_true.append(t)
+            if t >= 31.0:
+                truth = _moving(t)
+                assert abs(e.eta_ned[0] - truth[0]) < 3e-3
+                assert abs(e.eta_ned[1] - truth[1]) < 3e-3
+                assert abs(ssa(e.eta_ned[2] - truth[2])) < 3e-3
+    assert answered_true[0] <= 21.02                 # back within two samples of the burst
+    assert np.max(np.diff(answered_true)) <= 0.02    # and no gap afterwards
+    assert est.counters.clock_jumps_back == 1

@@ -107,6 +107,7 @@ class Counters:
     state_resets: int = 0
     refused_old_stamp: int = 0
     refused_stamp_jump: int = 0
+    clock_jumps_back: int = 0
     refused_duplicate_stamp: int = 0
     freezes: int = 0
     jumps_refused: int = 0
@@ -169,6 +170,7 @@ class PoseEstimator:
         self.mode = INIT
         self.t_last: float | None = None          # last accepted message stamp
         self._stamp_candidate: float | None = None  # a stamp far ahead, not confirmed yet
+        self._back_candidate: float | None = None   # a stamp far behind, not confirmed yet
         self._t_seen = -math.inf                  # last valid stamp seen (answered or a tick)
         self.t_state: float | None = None         # time the state refers to
         self.last_sample: tuple | None = None
@@ -252,6 +254,19 @@ class PoseEstimator:
                 c.refused_duplicate_stamp += 1
                 return self._refused(t_s, "duplicate stamp")
             if t_s < self.t_last:
+                if self.t_last - t_s > cfg.max_stamp_jump_s:
+                    # Far behind the stream: a single bad stamp, or the stream's own clock gone
+                    # back (a restarted run; the stream back on its true time after a burst of
+                    # future stamps had been confirmed). The next sample tells which: when it
+                    # continues from this one, the clock went back and the estimator starts
+                    # again from it (the node does the same on its own clock).
+                    cand = self._back_candidate
+                    if cand is not None and 0.0 < t_s - cand <= cfg.max_stamp_jump_s:
+                        self.reset()
+                        c.resets += 1
+                        c.clock_jumps_back += 1
+                        return self.step(t_s, eta_ned)
+                    self._back_candidate = t_s
                 c.refused_old_stamp += 1
                 return self._refused(t_s, "stamp older than the last accepted")
             ahead = t_s - max(self.t_last, self._t_seen)
@@ -266,6 +281,7 @@ class PoseEstimator:
                     return self._refused(t_s, f"stamp {ahead:.3g} s ahead of the stream "
                                          "(refused until the next sample confirms it)")
         self._stamp_candidate = None
+        self._back_candidate = None
         c.samples += 1
         ls, tol = self.last_sample, cfg.identical_tol
         identical = ls is not None and (
@@ -728,7 +744,11 @@ class DerivativeFilter(PoseEstimator):
         p = e[2]
         c, s = math.cos(p), math.sin(p)
         u, v, r = self.nu_hat
-        self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], e[2] - sample_u[2])
+        # the heading offset wrapped: a heading that came back through +-pi (a flipped rigid
+        # body accepted as a persisting jump, and back) differs by 2 pi in the unwrapped
+        # heading, which is no offset at all; unwrapped, it would turn the published
+        # heading once round at recovery_rate
+        self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], ssa(e[2] - sample_u[2]))
         self.eta_f = tuple(sample_u)
         self.deta_f = (c * u - s * v, s * u + c * v, r)
         self._since_capture = 0.0
