@@ -12,6 +12,7 @@ from nav_msgs.msg import Odometry
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from csad_model.frames import quat_to_yaw, yaw_to_quat
+from csad_model.timebase import join_ns, ns_to_s, s_to_ns, split_ns
 
 WORLD = "map_ned"
 BODY = "base_link_frd"
@@ -20,21 +21,20 @@ LOST_VARIANCE = 1.0e4
 
 
 def s_to_stamp(t_s: float) -> Time:
-    ns = int(round(t_s * 1e9))
-    return ns_to_stamp(ns)
+    return ns_to_stamp(s_to_ns(t_s))
 
 
 def ns_to_stamp(ns: int) -> Time:
-    sec, nsec = divmod(int(ns), 1_000_000_000)
+    sec, nsec = split_ns(ns)
     return Time(sec=sec, nanosec=nsec)
 
 
 def stamp_to_ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return join_ns(stamp.sec, stamp.nanosec)
 
 
 def stamp_to_s(stamp) -> float:
-    return int(stamp.sec) + int(stamp.nanosec) * 1e-9
+    return ns_to_s(stamp_to_ns(stamp))
 
 
 def pose_msg(eta_ned, stamp) -> PoseStamped:

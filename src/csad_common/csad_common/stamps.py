@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 
-NS_PER_S = 1_000_000_000
+from csad_model.timebase import NS_PER_S, ns_to_s, s_to_ns  # noqa: F401 (the one conversion)
 
 #: Default tolerance for a stamp ahead of the node's clock (documented in docs/CONTRACT.md).
 #: It covers the delivery order of a pose and the ``/clock`` of the same lockstep step and the
@@ -29,16 +29,6 @@ DEFAULT_MAX_FUTURE_S = 0.5
 
 FUTURE = "future"
 OLD = "old"
-
-
-def s_to_ns(t_s: float) -> int:
-    """Seconds (float) to integer nanoseconds, rounded to the nearest."""
-    return int(round(t_s * NS_PER_S))
-
-
-def ns_to_s(t_ns: int) -> float:
-    """Integer nanoseconds to seconds (float)."""
-    return t_ns * 1e-9
 
 
 def check_stamp(stamp_ns: int, now_ns: int, *, max_future_ns: int,

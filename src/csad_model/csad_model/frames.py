@@ -1,9 +1,25 @@
-"""Heading <-> quaternion for messages (a pure rotation about z of map_ned / base_link_frd).
+"""The frames: R(psi) between body (base_link_frd) and NED (map_ned), and heading <->
+quaternion for messages (a pure rotation about z).
+
+R(psi) exists here (scalar, :func:`body_to_ned` / :func:`ned_to_body`) and in
+``csad_model.model.rot`` (the 3x3 matrix); nothing else writes it out.
 
 The nodes and the offline twin both pass every heading through these, so the twin sees the same
 floating-point values as the DDS graph.
 """
 import math
+
+
+def body_to_ned(psi: float, u: float, v: float) -> tuple[float, float]:
+    """(x_dot, y_dot) = R(psi)[:2, :2] (u, v), eq. (2.1)/(2.3): a body-frame planar vector in NED."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c * u - s * v, s * u + c * v
+
+
+def ned_to_body(psi: float, x: float, y: float) -> tuple[float, float]:
+    """R(psi)^T (x, y): a NED planar vector in the body frame (the transpose of eq. (2.3))."""
+    c, s = math.cos(psi), math.sin(psi)
+    return c * x + s * y, -s * x + c * y
 
 
 def yaw_to_quat(psi: float):
@@ -25,8 +41,3 @@ def roundtrip(psi: float) -> float:
     z, w = math.sin(0.5 * psi), math.cos(0.5 * psi)
     return math.atan2(2.0 * (w * z + 0.0), 1.0 - 2.0 * (0.0 + z * z))
 
-
-def ns_to_s(ns: int) -> float:
-    """Seconds from integer nanoseconds, exactly as a message stamp (sec, nanosec) converts."""
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    return sec + nsec * 1e-9

@@ -15,7 +15,7 @@ import numpy as np
 
 import csad_model
 from csad_model import rk4_step, ssa
-from csad_model.frames import ns_to_s
+from csad_model.timebase import ns_to_s
 from csad_model.integrate import METHODS
 
 from csad_thrusters.dynamics import ThrusterModel
