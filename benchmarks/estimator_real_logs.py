@@ -9,7 +9,7 @@ import numpy as np
 
 from csad_estimator.config import EstimatorConfig
 from csad_estimator.core import make_estimator
-from csad_estimator.mclab import identical_runs, read_log
+from csad_common.mclab import identical_runs, read_log
 from csad_model.config import build
 
 logs = sorted(glob.glob(str(Path(__file__).resolve().parents[2] / "shared/data/mclab_2017/*.tsv")))

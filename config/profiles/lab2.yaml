@@ -12,7 +12,7 @@
     mocap:
       capture_rate_hz: 50.0
       noise_enabled: true
-      # noise, freezes and jumps from `ros2 run csad_plant calibrate` against the 2017 logs:
+      # noise, freezes and jumps from `ros2 run csad_bringup calibrate` against the 2017 logs:
       # real noise std about 0.5 mm (x) and 1.4 mm (y); 4.8 freezes a minute, median 4 and
       # longest 26 identical samples (emulated: 5.0 a minute, median 6, longest 24)
       noise:

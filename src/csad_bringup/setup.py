@@ -24,6 +24,7 @@ setup(
             "twin=csad_bringup.twin:main",
             "campaign=csad_bringup.campaign:main",
             "study=csad_bringup.study:main",
+            "calibrate=csad_bringup.calibrate:main",
         ],
     },
 )

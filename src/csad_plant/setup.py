@@ -21,7 +21,6 @@ setup(
     entry_points={
         "console_scripts": [
             "plant=csad_plant.node:main",
-            "calibrate=csad_plant.calibrate:main"
         ],
     },
 )

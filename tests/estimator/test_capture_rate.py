@@ -10,7 +10,7 @@ import pytest
 from csad_estimator.capture import CaptureRateLearner
 from csad_estimator.config import EstimatorConfig
 from csad_estimator.core import LEARNING, make_estimator
-from csad_estimator.mclab import identical_runs, read_log
+from csad_common.mclab import identical_runs, read_log
 from csad_model.config import ConfigError, build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant

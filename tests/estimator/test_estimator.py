@@ -8,7 +8,7 @@ import pytest
 
 from csad_estimator.config import EstimatorConfig
 from csad_estimator.core import LOST, make_estimator
-from csad_estimator.mclab import identical_runs, read_log
+from csad_common.mclab import identical_runs, read_log
 from csad_model.config import build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant

@@ -14,7 +14,7 @@ from pathlib import Path
 from csad_common.bag import BagError, BagWriter, qos_dict
 from csad_common.msgs import ns_to_stamp, pose_msg, wrench_msg
 
-from .mclab import LogError, read_log
+from csad_common.mclab import LogError, read_log
 
 
 def convert(log_path, out_dir, *, start_s=0.0, duration_s=None, namespace="/csad"):

@@ -1,4 +1,4 @@
-"""``ros2 run csad_plant calibrate [--profile lab2] [--logs DIR]``
+"""``ros2 run csad_bringup calibrate [--profile lab2] [--logs DIR]``
 
 Compares the emulated Qualisys stream of a profile with the real 2017 logs, side by side: the
 fraction of repeated samples, the distribution of freeze lengths (identical runs longer than a
@@ -17,7 +17,7 @@ import numpy as np
 
 
 def stream_stats(eta: np.ndarray, hold: int) -> dict:
-    from csad_estimator.mclab import identical_runs
+    from csad_common.mclab import identical_runs
     same = np.all(np.abs(np.diff(eta, axis=0)) <= 1e-8, axis=1)
     runs = np.array(identical_runs(eta))
     freezes = runs[runs > hold + 1]
@@ -44,9 +44,9 @@ def main(argv=None):
     ap.add_argument("--minutes", type=float, default=20.0, help="emulated stream length")
     args = ap.parse_args(argv)
     from csad_bringup.profiles import load_profile
-    from csad_estimator.mclab import read_log
+    from csad_common.mclab import read_log
 
-    from .core import Plant
+    from csad_plant.core import Plant
     logs_dir = Path(args.logs) if args.logs else next(
         (p / "shared/data/mclab_2017" for p in Path(__file__).resolve().parents
          if (p / "shared/data/mclab_2017").is_dir()), None)
