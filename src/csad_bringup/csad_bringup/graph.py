@@ -7,7 +7,7 @@ import time
 import rclpy
 from rclpy.parameter import Parameter
 
-from csad_model.config import ros_parameters
+from csad_common.paramfile import ros_parameters
 
 from .profiles import profile_path
 

@@ -10,7 +10,8 @@ from csad_control.config import ControlConfig
 from csad_estimator.config import EstimatorConfig
 from csad_guidance.core import GuidanceConfig
 from csad_metrics.config import MetricsConfig
-from csad_model.config import ConfigError, build, param, ros_parameters
+from csad_common.paramfile import ros_parameters
+from csad_model.config import ConfigError, build, param
 from csad_plant.config import PlantConfig
 
 FEEDBACKS = ("estimator", "measured", "truth")

@@ -6,8 +6,8 @@ A config class declares its fields with :func:`param`::
     class MRSConfig:
         sat_m: tuple = param((2.0, 1.5, 1.0), "magnitude limits [X, Y, N] (N, N, N m)", lo=0.0)
 
-:func:`build` turns a mapping (a YAML file's ``ros__parameters``, or the node's declared ROS
-parameters) into an instance and refuses a bad value with a reason. The ROS side
+:func:`build` turns a flat mapping (dotted keys: what ``csad_common.paramfile`` reads from a
+parameter file, or the node's declared ROS parameters) into an instance and refuses a bad value with a reason. The ROS side
 (``csad_common.params``) declares one ROS parameter per field from the same metadata, so the
 ranges and descriptions exist once. No rclpy here.
 """
@@ -16,10 +16,7 @@ from __future__ import annotations
 import math
 import typing
 from dataclasses import MISSING, dataclass, field, fields
-from pathlib import Path
 from typing import Any
-
-import yaml
 
 
 class ConfigError(ValueError):
@@ -162,7 +159,7 @@ def build(cls, values: dict | None = None, *, prefix: str = ""):
             sub = dict(values.get(spec.name) or {})
             sub.update(nested.pop(spec.name, {}))
             base = spec.default if spec.default is not None else spec.sub()
-            merged = {**as_dict(base, flat=True), **_flatten(sub)}
+            merged = {**as_dict(base, flat=True), **flatten(sub)}
             kwargs[spec.name] = build(spec.sub, merged, prefix=f"{prefix}{spec.name}.")
             continue
         if spec.name in values:
@@ -178,11 +175,12 @@ def build(cls, values: dict | None = None, *, prefix: str = ""):
     return obj
 
 
-def _flatten(d: dict, prefix: str = "") -> dict:
+def flatten(d: dict, prefix: str = "") -> dict:
+    """A nested mapping as one level of dotted keys ({"a": {"b": 1}} -> {"a.b": 1})."""
     out = {}
     for k, v in d.items():
         if isinstance(v, dict):
-            out.update(_flatten(v, f"{prefix}{k}."))
+            out.update(flatten(v, f"{prefix}{k}."))
         else:
             out[prefix + k] = v
     return out
@@ -212,25 +210,4 @@ def flat_specs(cls, prefix: str = "") -> list[tuple[str, FieldSpec]]:
             out.extend(flat_specs(spec.sub, f"{prefix}{spec.name}."))
         else:
             out.append((prefix + spec.name, spec))
-    return out
-
-
-def ros_parameters(path: str | Path, node_name: str) -> dict:
-    """The ``ros__parameters`` of ``node_name`` in a ROS 2 parameter file (``/**`` included).
-
-    Returns a flat dict with dotted keys. Keys for ``/**`` come first; the node's own override.
-    """
-    path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text()) or {}
-    except FileNotFoundError:
-        raise ConfigError(f"parameter file {path} does not exist") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"parameter file {path} is not valid YAML: {exc}") from None
-    out: dict = {}
-    for key in ("/**", "**", f"/**/{node_name}", node_name, f"/{node_name}",
-                f"/csad/{node_name}"):
-        block = doc.get(key)
-        if isinstance(block, dict) and isinstance(block.get("ros__parameters"), dict):
-            out.update(_flatten(block["ros__parameters"]))
     return out
