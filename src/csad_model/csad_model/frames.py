@@ -9,6 +9,8 @@ floating-point values as the DDS graph.
 """
 import math
 
+from csad_model.model import ssa
+
 
 def body_to_ned(psi: float, u: float, v: float) -> tuple[float, float]:
     """(x_dot, y_dot) = R(psi)[:2, :2] (u, v), eq. (2.1)/(2.3): a body-frame planar vector in NED."""
@@ -20,6 +22,15 @@ def ned_to_body(psi: float, x: float, y: float) -> tuple[float, float]:
     """R(psi)^T (x, y): a NED planar vector in the body frame (the transpose of eq. (2.3))."""
     c, s = math.cos(psi), math.sin(psi)
     return c * x + s * y, -s * x + c * y
+
+
+def pose_error_body(eta_ned, eta_ref_ned) -> tuple[float, float, float]:
+    """z1 = R(psi)^T (eta - eta_ref) with the heading error wrapped (eq. 2.35; ERRATA: the
+    paper's (29) prints R). The control laws' error and the metrics' scaled error (2.87) both
+    start from it."""
+    psi = eta_ned[2]
+    ex, ey = ned_to_body(psi, eta_ned[0] - eta_ref_ned[0], eta_ned[1] - eta_ref_ned[1])
+    return ex, ey, ssa(psi - eta_ref_ned[2])
 
 
 def yaw_to_quat(psi: float):
