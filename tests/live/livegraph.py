@@ -80,7 +80,7 @@ class SteppingGraph:
             plant = self.nodes["plant"]
             for n in self.nodes.values():
                 self.ex.add_node(n)
-            plant._wait_for_graph(self.ex)
+            plant.wait_for_graph(self.ex)
             while not self.stop_flag.is_set() and rclpy.ok():
                 plant.lockstep_step(self.ex)
         except Exception as exc:  # noqa: BLE001 - reported by the test

@@ -43,7 +43,7 @@ def test_handshake_survives_a_late_answer_and_a_slow_subscriber(ros):
     ex = make_executor()
     for n in (plant, ctl, slow):
         ex.add_node(n)
-    plant._wait_for_graph(ex)
+    plant.wait_for_graph(ex)
     for _ in range(60):
         plant.lockstep_step(ex)
     c = plant.counts
@@ -74,7 +74,7 @@ def _graph(plant_params, answer_stamp=None):
     ex = make_executor()
     for n in (plant, ctl):
         ex.add_node(n)
-    plant._wait_for_graph(ex)
+    plant.wait_for_graph(ex)
     return plant, (plant, ctl), ex, seen, pub
 
 

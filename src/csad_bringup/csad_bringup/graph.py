@@ -84,7 +84,7 @@ def run_lockstep(nodes: dict, executor, *, max_wall_s: float = 600.0, until=None
     metrics = nodes.get("metrics")
     for n in nodes.values():
         executor.add_node(n)
-    plant._wait_for_graph(executor)
+    plant.wait_for_graph(executor)
     t_end = time.monotonic() + max_wall_s
     done = False
     while rclpy.ok() and time.monotonic() < t_end:

@@ -334,6 +334,10 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ lockstep
     def _wait_for_graph(self, ex):
+        """Deprecated alias of :meth:`wait_for_graph` (kept until every caller moved)."""
+        return self.wait_for_graph(ex)
+
+    def wait_for_graph(self, ex):
         """The start barrier (csad_common.ready): an answerer, the recorder's subscriptions, the
         announcements of the nodes that must not miss step 0, and the plant's own links."""
         cfg = self.node_params.config
@@ -414,7 +418,7 @@ class PlantNode(Node):
             while rclpy.ok() and not self.stopped:
                 ex.spin_once(timeout_sec=0.1)
             return 1 if self.stopped else 0
-        self._wait_for_graph(ex)
+        self.wait_for_graph(ex)
         self._t_wall0 = time.perf_counter()
         run_ns = int(self.node_params.config.run_time_s * 1e9)
         while rclpy.ok():
