@@ -6,9 +6,9 @@
   <description>The CSAD 3-DOF vessel model (Saeterdal 2018): M, C(nu), D(nu), nu_dot, R(psi), ssa, RK4.</description>
   <maintainer email="csad-dp@example.org">csad-dp developers</maintainer>
   <license>Apache-2.0</license>
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>ament_index_python</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
     <build_type>ament_python</build_type>

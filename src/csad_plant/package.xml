@@ -6,14 +6,16 @@
   <description>The noisy CSAD plant standing in for Qualisys and the thrusters.</description>
   <maintainer email="csad-dp@example.org">csad-dp developers</maintainer>
   <license>Apache-2.0</license>
-  <exec_depend>rclpy</exec_depend>
+  <exec_depend>csad_common</exec_depend>
   <exec_depend>csad_model</exec_depend>
   <exec_depend>csad_thrusters</exec_depend>
-  <exec_depend>csad_common</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -6,13 +6,13 @@
   <description>CSAD's six azimuth thrusters: thrust allocation, thruster dynamics and failures, the allocator node.</description>
   <maintainer email="csad-dp@example.org">csad-dp developers</maintainer>
   <license>Apache-2.0</license>
-  <exec_depend>rclpy</exec_depend>
-  <exec_depend>csad_model</exec_depend>
   <exec_depend>csad_common</exec_depend>
-  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>csad_model</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>
