@@ -3,10 +3,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S
 from csad_model.config import ConfigError, param
 from csad_thrusters.config import ThrusterModelConfig
 
-FAULT_TYPES = ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit")
 #: Scripted fault type codes (FaultConfig.scripted).
 FAULT_CODES = {1: "freeze", 2: "jump", 3: "dropout", 4: "heading", 5: "quat_zero",
                6: "quat_nonunit"}
@@ -156,3 +156,46 @@ class PlantConfig:
     azimuths: ThrusterModelConfig = ThrusterModelConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
     mocap: MocapConfig = MocapConfig()
+
+
+@dataclass(frozen=True)
+class PlantNodeConfig:
+    """The node's settings (ROS parameters ``node.*``): mode and the timings of the lockstep
+    protocol (csad_plant.lockstep, docs/LOCKSTEP.md). Wall-time limits bound how long the plant
+    waits for others; none changes a number of a run that is answered in time."""
+
+    mode: str = param("lockstep", "lockstep (simulated time, waits for the graph) or realtime "
+                      "(wall clock)", choices=("lockstep", "realtime"))
+    lockstep_timeout_s: float = param(2.0, "wall time to wait for the answer to a sample (s)",
+                                      lo=0.001, hi=600.0)
+    lockstep_wait: str = param("on_pose", "wait for an answer to every sample with a "
+                               "measurement (on_pose) or to every sample (every_step, when the "
+                               "truth is the feedback)", choices=("on_pose", "every_step"))
+    startup_timeout_s: float = param(30.0, "start barrier: wait at most this long (wall time) "
+                                     "for an answerer, the recorder and the ready nodes before "
+                                     "step 0 (s)", lo=0.0, hi=600.0)
+    start_settle_s: float = param(0.3, "start barrier: after it, spin this long (wall time) for "
+                                  "the links the plant cannot see, e.g. controller -> recorder "
+                                  "(s)", lo=0.0, hi=60.0)
+    run_time_s: float = param(0.0, "stop after this much simulated time; 0 = run until shut "
+                              "down (s)", lo=0.0, hi=1e7)
+    diagnostics_period_s: float = param(1.0, "period of the health status (s, simulated)",
+                                        lo=0.01, hi=60.0)
+    progress_period_s: float = param(10.0, "lockstep: log the simulated time and the "
+                                     "real-time factor every this much simulated time; 0 = "
+                                     "never (s)", lo=0.0, hi=1e6)
+    wait_ready: str = param("", "before step 0, wait for these nodes (comma-separated names) "
+                            "to announce on /csad/ready that their inputs are connected; empty "
+                            "= every announcer discovered")
+    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a control/tau stamped further ahead "
+                                "of the plant's clock than this is refused and counted (s; "
+                                "csad_common.stamps); in lockstep the plant's clock is the "
+                                "sample time", lo=0.0, hi=60.0)
+    max_recorder_lag_s: float = param(2.0, "in lockstep, wait while a recorder "
+                                      "(/recorder/progress) is further behind than this (s, "
+                                      "simulated); 0 = never wait", lo=0.0, hi=3600.0)
+    recorder_wait_max_s: float = param(10.0, "in lockstep, wait at most this long (wall time) "
+                                       "for a lagging recorder before a sample, then publish "
+                                       "it anyway and count it (s)", lo=0.0, hi=3600.0)
+    realtime_warmup_s: float = param(1.0, "realtime: the latency and loop-period statistics "
+                                     "start after this much of the run (s)", lo=0.0, hi=3600.0)

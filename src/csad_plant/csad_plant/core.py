@@ -1,9 +1,12 @@
 """The noisy CSAD plant: the vessel of eq. (3.1), thrusters, environment, Qualisys emulation.
 
-No rclpy. ``Plant.step(tau_cmd, t_cmd_s)`` advances one sample (1/rate_hz) and returns the
-measurement the vessel computer would receive (or ``None`` in a drop-out) with the faults that
-started at this sample. Every random stream (noise, faults, disturbance) has its own generator
-spawned from one seed, so switching a fault on does not change the noise.
+No rclpy, no clock: the caller drives one sample (1/rate_hz) at a time, in this order:
+``Plant.measure()`` gives the measurement the vessel computer would receive at ``Plant.t``
+(``None`` in a drop-out) with the faults that started at this sample; ``Plant.command(tau_body,
+t_s)`` (or ``command_thrusters(thrust_n, alpha_rad, t_s)`` with six thrusters) sets the thrust
+held from then on; ``Plant.advance()`` integrates to the next sample. Every random stream
+(noise, faults, disturbance, thruster failures) has its own generator spawned from one seed, so
+switching a fault on does not change the noise.
 """
 from __future__ import annotations
 
@@ -15,6 +18,7 @@ import numpy as np
 
 import csad_model
 from csad_model import rk4_step, ssa
+from csad_model.frames import ned_to_body
 from csad_model.timebase import ns_to_s
 from csad_model.integrate import METHODS
 
@@ -25,38 +29,34 @@ from .config import FAULT_CODES, PlantConfig
 FRAME_FAULTS = ("jump", "heading", "quat_zero", "quat_nonunit")
 
 
-class Normals:
-    """Standard normal draws from a numpy Generator, a block at a time (cheap per draw)."""
+class Draws:
+    """Draws of one numpy Generator method (``rng.standard_normal``, ``rng.random``), a block at
+    a time (cheap per draw); the stream equals calling the method once per draw."""
 
-    __slots__ = ("rng", "_buf", "_i")
+    __slots__ = ("_draw", "_buf", "_i")
 
-    def __init__(self, rng: np.random.Generator, block: int = 8192):
-        self.rng = rng
-        self._buf = rng.standard_normal(block).tolist()
+    def __init__(self, draw, block: int = 8192):
+        self._draw = draw
+        self._buf = draw(block).tolist()
         self._i = 0
 
     def __call__(self) -> float:
         if self._i >= len(self._buf):
-            self._buf = self.rng.standard_normal(len(self._buf)).tolist()
+            self._buf = self._draw(len(self._buf)).tolist()
             self._i = 0
         x = self._buf[self._i]
         self._i += 1
         return x
 
 
-class Uniforms(Normals):
-    def __init__(self, rng, block: int = 8192):
-        self.rng = rng
-        self._buf = rng.random(block).tolist()
-        self._i = 0
+def normals(rng: np.random.Generator, block: int = 8192) -> Draws:
+    """Standard normal draws from ``rng``."""
+    return Draws(rng.standard_normal, block)
 
-    def __call__(self) -> float:
-        if self._i >= len(self._buf):
-            self._buf = self.rng.random(len(self._buf)).tolist()
-            self._i = 0
-        x = self._buf[self._i]
-        self._i += 1
-        return x
+
+def uniforms(rng: np.random.Generator, block: int = 8192) -> Draws:
+    """Uniform draws on [0, 1) from ``rng``."""
+    return Draws(rng.random, block)
 
 
 class BandPass:
@@ -153,8 +153,8 @@ class Mocap:
                                  np.random.default_rng(s_noise))
         self.vel_noise = ShapedNoise(nc.vel_filtered, nc.vel_added, nc.band_hz, nc.band_q,
                                      fs_hz, np.random.default_rng(s_vel))
-        self.u = Uniforms(np.random.default_rng(s_fault))
-        self.u_pose = Uniforms(np.random.default_rng(s_pose))
+        self.u = uniforms(np.random.default_rng(s_fault))
+        self.u_pose = uniforms(np.random.default_rng(s_pose))
         self.capture_period = 1.0 / cfg.capture_rate_hz
         self.next_capture = 0.0
         self.held: tuple | None = None
@@ -338,12 +338,15 @@ class Mocap:
 class Plant:
     """The CSAD plant: dynamics with uncertainty, held and limited thrust, disturbance, mocap."""
 
+    #: A state beyond these (m/s, m/s, rad/s) is no ship's: the integration has diverged.
+    MAX_SPEED = (20.0, 20.0, 50.0)
+
     def __init__(self, config: PlantConfig, model=None):
         self.config = config
         d = config.dynamics
         self.model = model if model is not None else csad_model.load(d.vessel, plant=True)
         self.dt_ns = int(round(1e9 / d.rate_hz))
-        self.dt = self.dt_ns * 1e-9
+        self.dt = ns_to_s(self.dt_ns)
         self._step_fn = METHODS[d.method]
         ss = np.random.SeedSequence(config.seed)
         # a third child for the thrusters' failures: the first two streams stay as they were
@@ -352,7 +355,7 @@ class Plant:
         self.azimuths = ThrusterModel(config.azimuths, s_thr) if self.six else None
         self.thruster_out = None
         self.mocap = Mocap(config.mocap, d.rate_hz, s_mocap)
-        self._dist_n = Normals(np.random.default_rng(s_dist))
+        self._dist_n = normals(np.random.default_rng(s_dist))
         self._gm_on = any(x > 0.0 for x in config.disturbance.gm_sigma)
         self._unc = (config.dynamics.delta, config.dynamics.sigma, config.dynamics.rho)
         self.reset()
@@ -456,9 +459,6 @@ class Plant:
         """The measurement at the present time (call once per sample, before ``advance``)."""
         return self.mocap.sample(self.t, self.state[:3], self.state[3:])
 
-    #: A state beyond these (m/s, m/s, rad/s) is no ship's: the integration has diverged.
-    MAX_SPEED = (20.0, 20.0, 50.0)
-
     def _check_state(self, st) -> str | None:
         if not all(math.isfinite(v) for v in st):
             return f"non-finite state {tuple(st)}"
@@ -479,8 +479,7 @@ class Plant:
         wn = self._disturbance_ned()
         st = self.state
         if wn[0] or wn[1] or wn[2]:
-            c, s = math.cos(st[2]), math.sin(st[2])
-            w_body = (c * wn[0] + s * wn[1], -s * wn[0] + c * wn[1], wn[2])
+            w_body = (*ned_to_body(st[2], wn[0], wn[1]), wn[2])
         else:
             w_body = (0.0, 0.0, 0.0)
         if d.substeps == 1:
@@ -523,5 +522,5 @@ def simulate_open_loop(plant: Plant, tau_body, duration_s: float):
     return meas, plant.state
 
 
-__all__ = ["BandPass", "Fault", "Measurement", "Mocap", "Plant", "ShapedNoise",
+__all__ = ["BandPass", "Draws", "Fault", "Measurement", "Mocap", "Plant", "ShapedNoise",
            "quat_to_yaw", "simulate_open_loop", "rk4_step"]

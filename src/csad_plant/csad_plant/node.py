@@ -12,18 +12,18 @@ t_k: azimuth, shaft speed in rad/s, effective thrust) and a ``csad/thrusters`` s
 ``/diagnostics`` (``failed``: the thrusters an allocator should leave out) when a thruster
 failure starts or ends, before the sample's pose, and with every health report.
 
-Lockstep handshake (docs/LOCKSTEP.md): for sample k the plant publishes ``/clock`` = t_k, then
-the truth and the measurement stamped t_k, then spins until a ``control/tau`` stamped exactly t_k
-arrives (the answer to that measurement) or ``lockstep_timeout_s`` of wall time passes (a
+Lockstep (docs/LOCKSTEP.md; the rules are csad_plant.lockstep, this node only spins and
+publishes): before step 0 the start barrier (:meth:`PlantNode.wait_for_graph`); for sample k the
+plant waits while a recorder lags more than ``node.max_recorder_lag_s``, publishes ``/clock`` =
+t_k, the truth and the measurement stamped t_k, then spins until a command stamped exactly t_k
+arrives (the answer to that measurement) or ``node.lockstep_timeout_s`` of wall time passes (a
 diagnostic error, the thrust is held). In a drop-out (no measurement) it waits for nothing and
 holds the thrust. Then it integrates to t_{k+1}. Every message carries the stamp of the sample it
 answers, so a run is reproducible and runs as fast as the graph answers.
 """
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
 
 import rclpy
 from nav_msgs.msg import Odometry
@@ -43,42 +43,17 @@ from csad_common.qos import CLOCK, DATA, DIAG, LATCHED, REALTIME_INPUT
 from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
                                parse_recorder_topics)
 from csad_common.spin import run as run_node
-from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp
+from csad_common.stamps import FUTURE, check_stamp, ns_to_s, s_to_ns
 from csad_common.stats import RollingStats
-from csad_model.config import param
 
 from csad_thrusters.dynamics import status_values as thruster_status_values
 from csad_thrusters.msgs import command_from_msg, state_msg
 
-from .config import PlantConfig
+from . import lockstep as ls
+from .config import PlantConfig, PlantNodeConfig
 from .core import Plant
 
-
-@dataclass(frozen=True)
-class PlantNodeConfig:
-    mode: str = param("lockstep", "lockstep (simulated time, waits for the graph) or realtime "
-                      "(wall clock)", choices=("lockstep", "realtime"))
-    lockstep_timeout_s: float = param(2.0, "wall time to wait for the answer to a sample (s)",
-                                      lo=0.001, hi=600.0)
-    lockstep_wait: str = param("on_pose", "wait for an answer to every sample with a "
-                               "measurement (on_pose) or to every sample (every_step, when the "
-                               "truth is the feedback)", choices=("on_pose", "every_step"))
-    startup_timeout_s: float = param(30.0, "wait this long for a control/tau publisher before "
-                                     "starting (s)", lo=0.0, hi=600.0)
-    run_time_s: float = param(0.0, "stop after this much simulated time; 0 = run until shut "
-                              "down (s)", lo=0.0, hi=1e7)
-    diagnostics_period_s: float = param(1.0, "period of the health status (s, simulated)",
-                                        lo=0.01, hi=60.0)
-    wait_ready: str = param("", "before step 0, wait for these nodes (comma-separated names) "
-                            "to announce on /csad/ready that their inputs are connected; empty "
-                            "= every announcer discovered")
-    max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a control/tau stamped further ahead "
-                                "of the plant's clock than this is refused and counted (s; "
-                                "csad_common.stamps); in lockstep the plant's clock is the "
-                                "sample time", lo=0.0, hi=60.0)
-    max_recorder_lag_s: float = param(2.0, "in lockstep, wait while a recorder "
-                                      "(/recorder/progress) is further behind than this (s, "
-                                      "simulated); 0 = never wait", lo=0.0, hi=3600.0)
+__all__ = ["PlantNode", "PlantNodeConfig", "main"]
 
 
 class PlantNode(Node):
@@ -119,11 +94,13 @@ class PlantNode(Node):
         self.latency = RollingStats()       # realtime: sample published -> its force applied
         self.period = RollingStats()        # realtime: interval between loop ticks
         self._t_tick: float | None = None
-        self.awaited_ns: int | None = None
-        self.answered = False
+        npc = self.node_params.config
+        self.handshake = ls.SampleHandshake()           # lockstep: the answer to each sample
+        # realtime: the statistics start after the warm-up (1 s = 100 samples at 100 Hz)
+        self.warmup_samples = ls.samples_in(s_to_ns(npc.realtime_warmup_s), self.ns)
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
                        "refused_nonfinite": 0, "refused_frame": 0, "refused_future": 0,
-                       "faults": 0, "recorder_waits": 0}
+                       "faults": 0, "recorder_waits": 0, "recorder_give_ups": 0}
         self.stopped = False          # the state diverged: nothing more is published
         self.last_refusal = ""
         self._next_diag_ns = 0
@@ -172,44 +149,48 @@ class PlantNode(Node):
         now_ns = max(self.plant.k * self.ns, 1) if self.lockstep else \
             self.get_clock().now().nanoseconds
         if check_stamp(stamp, now_ns,
-                       max_future_ns=int(self.node_params.config.max_future_s * 1e9)) == FUTURE:
+                       max_future_ns=s_to_ns(self.node_params.config.max_future_s)) == FUTURE:
             # a command from the future would become "the newest" and mask every true one
             self.counts["refused_future"] += 1
-            self.last_refusal = (f"thrust stamped {(stamp - now_ns) * 1e-9:.3f} s ahead of the "
+            self.last_refusal = (f"thrust stamped {ns_to_s(stamp - now_ns):.3f} s ahead of the "
                                  "plant's clock")
             return
         if self.lockstep:
-            if self.awaited_ns is not None and stamp == self.awaited_ns and not self.answered:
-                self.answered = True
+            decision = self.handshake.offer(stamp)
+            if decision == ls.ANSWER:
                 self.counts["answers"] += 1
                 apply()
-            elif self.awaited_ns is None or stamp != self.awaited_ns:
+            elif decision != ls.REPEAT:
                 # an answer to another sample: too late (or early); the thrust it carries is
                 # taken only if it is the newest command we have
                 self.counts["late_answers"] += 1
-                if self.awaited_ns is None or stamp > self._last_cmd_ns:
+                if decision == ls.LATE_TAKEN:
                     apply()
-                    self._last_cmd_ns = stamp
         else:
             apply()
             self.counts["answers"] += 1
             # from the sample the answer was computed on (its stamp) to the force applied now
-            if self.counts["samples"] >= 100:
-                self.latency.add((self.get_clock().now().nanoseconds - stamp) * 1e-9)
-
-    _last_cmd_ns = -1
+            if self.counts["samples"] >= self.warmup_samples:
+                self.latency.add(ns_to_s(self.get_clock().now().nanoseconds - stamp))
 
     def _on_recorder(self, msg):
         self.recorder_ns = stamp_to_ns(msg.clock)
 
     def _wait_for_recorder(self, ex, t_ns):
-        lag_ns = int(self.node_params.config.max_recorder_lag_s * 1e9)
-        if not lag_ns or self.recorder_ns is None:
+        """Recorder back-pressure (lockstep.RecorderWindow): spin while it lags too far."""
+        npc = self.node_params.config         # read per sample: node.* may be set at run time
+        win = ls.RecorderWindow(s_to_ns(npc.max_recorder_lag_s), s_to_ns(npc.recorder_wait_max_s))
+        if not win.behind(t_ns, self.recorder_ns):
             return
-        deadline = time.monotonic() + 10.0
-        while rclpy.ok() and t_ns - self.recorder_ns > lag_ns and time.monotonic() < deadline:
-            ex.spin_once(timeout_sec=0.05)
+        win.start(time.monotonic_ns())
+        while rclpy.ok():
+            spin_ns = win.wait(time.monotonic_ns(), t_ns, self.recorder_ns)
+            if spin_ns is None:
+                break
+            ex.spin_once(timeout_sec=ns_to_s(spin_ns))
             self.counts["recorder_waits"] += 1
+        if win.gave_up:
+            self.counts["recorder_give_ups"] += 1
 
     def _on_recorder_topics(self, msg):
         self.recorder_topics, self.recorder_failed = parse_recorder_topics(msg.data)
@@ -267,7 +248,8 @@ class PlantNode(Node):
     def _health(self, stamp, t_ns):
         if t_ns < self._next_diag_ns:
             return
-        self._next_diag_ns = t_ns + int(self.node_params.config.diagnostics_period_s * 1e9)
+        npc = self.node_params.config
+        self._next_diag_ns = t_ns + s_to_ns(npc.diagnostics_period_s)
         c = self.counts
         level, msg = dg.OK, "running"
         if c["timeouts"]:
@@ -280,12 +262,13 @@ class PlantNode(Node):
             level, msg = dg.WARN, (f"{self.plant.clamped} commands beyond the physical bound "
                                    f"{self.plant.config.thrusters.max_force} clamped")
         wall = time.perf_counter() - self._t_wall0
-        if self.lockstep and t_ns and t_ns % int(10e9) < self.ns:
+        if self.lockstep and ls.progress_due(t_ns, s_to_ns(npc.progress_period_s), self.ns):
             self.get_logger().info(f"progress: t = {self.plant.t:.0f} s simulated, real-time "
                                    f"factor {self.plant.t / wall if wall > 0 else 0.0:.1f}x")
-        vals = dict(c, clamped_max_force=self.plant.clamped, t_s=self.plant.t, rtf=self.plant.t / wall if wall > 0 else 0.0,
+        vals = dict(c, clamped_max_force=self.plant.clamped, t_s=self.plant.t,
+                    rtf=self.plant.t / wall if wall > 0 else 0.0,
                     thrust_timed_out=self.plant.timed_out, thrust=self.plant.tau_thrust,
-                    mode=self.node_params.config.mode)
+                    mode=npc.mode)
         if not self.lockstep:
             vals.update(self.latency.summary_ms("latency"))
             vals.update(self.period.summary_ms("period"))
@@ -306,7 +289,7 @@ class PlantNode(Node):
         now = self.get_clock().now()
         # the loop's timing: the interval between two ticks against the nominal period
         t_wall = time.monotonic()
-        if self._t_tick is not None and self.counts["samples"] >= 100:   # after the first 1 s
+        if self._t_tick is not None and self.counts["samples"] >= self.warmup_samples:
             self.period.add(t_wall - self._t_tick)
         self._t_tick = t_wall
         if self.stopped:
@@ -333,80 +316,91 @@ class PlantNode(Node):
         return True
 
     # ------------------------------------------------------------------ lockstep
+    def _barrier_met(self, state, expected) -> bool:
+        """The condition of the start barrier's ``state`` (lockstep.StartBarrier), now."""
+        if state == ls.ANSWERER:
+            return self.count_publishers(self.cmd_topic) > 0 and (
+                self.count_subscribers("qualisys/pose") + self.count_subscribers(
+                    "sim/measurement") + self.count_subscribers("state/truth") > 0)
+        if state == ls.RECORDER:
+            return self.count_publishers("/recorder/progress") > 0
+        if state == ls.RECORDER_TOPICS:
+            return self.recorder_topics is not None
+        if state == ls.RECORDED:
+            # a recorder on the graph must have subscribed every topic of the run that it
+            # records (it says which on /recorder/topics) before the first sample
+            return not self._unrecorded()
+        if state == ls.READY:
+            return not self.ready.missing(expected) and links_matched(self)
+        return False
+
+    def wait_for_graph(self, ex):
+        """The start barrier (lockstep.StartBarrier, csad_common.ready): an answerer, the
+        recorder's subscriptions, the announcements of the nodes that must not miss step 0, and
+        the plant's own links; then ``node.start_settle_s`` for the links the plant cannot see.
+        Gives up after ``node.startup_timeout_s`` (wall time) with a warning naming who is
+        missing."""
+        cfg = self.node_params.config
+        expected = [n.strip() for n in cfg.wait_ready.split(",") if n.strip()]
+        barrier = ls.StartBarrier.start(time.monotonic_ns(), s_to_ns(cfg.startup_timeout_s),
+                                        s_to_ns(cfg.start_settle_s))
+        while rclpy.ok():
+            before = barrier.outcome
+            spin_ns = barrier.step(time.monotonic_ns(), self._barrier_met(barrier.state,
+                                                                          expected))
+            if barrier.outcome != before:
+                if barrier.outcome == "timed_out":
+                    self.get_logger().warning(
+                        f"starting after {cfg.startup_timeout_s:g} s without the whole graph: "
+                        f"not ready: {', '.join(sorted(self.ready.missing(expected))) or '-'}")
+                else:
+                    self.get_logger().info(
+                        f"graph ready: {', '.join(sorted(self.ready.names)) or '-'}")
+            if spin_ns is None:
+                return barrier.outcome
+            if spin_ns:
+                ex.spin_once(timeout_sec=ns_to_s(spin_ns))
+        return barrier.outcome
+
     def _wait_for_graph(self, ex):
         """Deprecated alias of :meth:`wait_for_graph` (kept until every caller moved)."""
         return self.wait_for_graph(ex)
 
-    def wait_for_graph(self, ex):
-        """The start barrier (csad_common.ready): an answerer, the recorder's subscriptions, the
-        announcements of the nodes that must not miss step 0, and the plant's own links."""
-        cfg = self.node_params.config
-        t_end = time.monotonic() + cfg.startup_timeout_s
-        expected = [n.strip() for n in cfg.wait_ready.split(",") if n.strip()]
-
-        def wait(cond):
-            while time.monotonic() < t_end and rclpy.ok():
-                if cond():
-                    return True
-                ex.spin_once(timeout_sec=0.02)
-            return False
-
-        wait(lambda: self.count_publishers(self.cmd_topic) > 0 and
-             self.count_subscribers("qualisys/pose") + self.count_subscribers("sim/measurement")
-             + self.count_subscribers("state/truth") > 0)
-        # a recorder on the graph must have subscribed every topic of the run that it records
-        # (it says which on /recorder/topics) before the first sample
-        if self.count_publishers("/recorder/progress") > 0:
-            wait(lambda: self.recorder_topics is not None)
-            wait(lambda: not self._unrecorded())
-        if not wait(lambda: not self.ready.missing(expected) and links_matched(self)):
-            self.get_logger().warning(
-                f"starting after {cfg.startup_timeout_s:g} s without the whole graph: not ready: "
-                f"{', '.join(sorted(self.ready.missing(expected))) or '-'}")
-        else:
-            self.get_logger().info(f"graph ready: {', '.join(sorted(self.ready.names)) or '-'}")
-        # a moment for the links the plant cannot see (e.g. controller -> recorder, whose
-        # subscription the controller may not have discovered when it announced)
-        t_settle = time.monotonic() + 0.3
-        while time.monotonic() < t_settle and rclpy.ok():
-            ex.spin_once(timeout_sec=0.02)
-
     def lockstep_step(self, ex):
-        """One lockstep sample: clock, truth, measurement, wait for the answer, integrate."""
+        """One lockstep sample: clock, truth, measurement, wait for the answer, integrate
+        (lockstep.SampleHandshake)."""
         cfg = self.node_params.config
         if self.stopped:
             return self.plant.k * self.ns
+        hs = self.handshake
         if self._reset_requested:
             self._reset_requested = False
             self.plant.reset()
             self._next_diag_ns = 0
-            self._last_cmd_ns = -1
+            hs.reset()
         t_ns = self.plant.k * self.ns
         self._wait_for_recorder(ex, t_ns)
         stamp = ns_to_stamp(t_ns)
         clk = Clock()
         clk.clock = stamp
         self.pub_clock.publish(clk)
-        self.awaited_ns, self.answered = t_ns, False
+        hs.begin(t_ns)
         meas = self._publish_sample(stamp)
-        expect = meas is not None or cfg.lockstep_wait == "every_step"
-        if expect:
-            deadline = time.monotonic() + cfg.lockstep_timeout_s
-            while not self.answered and rclpy.ok():
-                left = deadline - time.monotonic()
-                if left <= 0.0:
-                    self.counts["timeouts"] += 1
-                    if self.counts["timeouts"] in (1, 10, 100, 1000):
-                        self.get_logger().error(
-                            f"no control/tau for t = {t_ns * 1e-9:.2f} s within "
-                            f"{cfg.lockstep_timeout_s} s ({self.counts['timeouts']} so far): "
-                            "thrust held")
-                    break
-                ex.spin_once(timeout_sec=min(left, 0.1))
-        else:
-            ex.spin_once(timeout_sec=0.0)
-        self._last_cmd_ns = max(self._last_cmd_ns, t_ns)
-        self.awaited_ns = None
+        hs.expect(time.monotonic_ns(), s_to_ns(cfg.lockstep_timeout_s),
+                  meas is not None or cfg.lockstep_wait == "every_step")
+        while rclpy.ok():
+            spin_ns = hs.wait(time.monotonic_ns())
+            if spin_ns is None:
+                break
+            ex.spin_once(timeout_sec=ns_to_s(spin_ns))
+        if hs.timed_out:
+            self.counts["timeouts"] += 1
+            if ls.timeout_logged(self.counts["timeouts"]):
+                self.get_logger().error(
+                    f"no {self.cmd_topic} for t = {ns_to_s(t_ns):.2f} s within "
+                    f"{cfg.lockstep_timeout_s} s ({self.counts['timeouts']} so far): "
+                    "thrust held")
+        hs.end(t_ns)
         self._health(stamp, t_ns)
         self.plant.advance()
         self._check_diverged(stamp)
@@ -420,7 +414,7 @@ class PlantNode(Node):
             return 1 if self.stopped else 0
         self.wait_for_graph(ex)
         self._t_wall0 = time.perf_counter()
-        run_ns = int(self.node_params.config.run_time_s * 1e9)
+        run_ns = s_to_ns(self.node_params.config.run_time_s)
         while rclpy.ok():
             if run_ns and self.plant.k * self.ns > run_ns:
                 break
