@@ -12,7 +12,7 @@ import yaml
 from csad_bringup.graph import build_graph, run_lockstep
 from csad_common.spin import make_executor
 from csad_metrics import live_core as core
-from csad_metrics.live import LAYOUT, interface_class
+from csad_metrics.live_core import LAYOUT, interface_class
 
 ROOT = Path(__file__).resolve().parents[2]
 PATH = ROOT / LAYOUT
@@ -85,6 +85,7 @@ def _field_type_ok(type_name, fields):
     return False
 
 
+@pytest.mark.core
 def test_layout_is_the_apps_format_and_lays_out_every_panel():
     doc = _layout()
     assert set(doc) >= {"configById", "layout", "globalVariables", "userNodes"}

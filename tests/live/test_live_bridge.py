@@ -15,11 +15,13 @@ from csad_bringup.graph import build_graph, run_lockstep
 from csad_common import msgdefs
 from csad_common.spin import make_executor
 from csad_metrics import live_core as core
+from csad_metrics.live import READER_NODE
 
 from livegraph import BridgeProcess, SteppingGraph
 from fgclient import FoxgloveClient
 
-pytestmark = pytest.mark.ros
+# the bridge is a `ros2 run` process on DDS beside an in-process graph: a system test
+pytestmark = pytest.mark.system
 
 
 def _graph(seed=1):
@@ -79,7 +81,7 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         # a topic is subscribed in ROS only while the app watches its channel
         def bridge_readers(topic):
             return sum(1 for i in probe.get_subscriptions_info_by_topic(topic)
-                       if i.node_name == "live")
+                       if i.node_name == READER_NODE)
         assert bridge_readers("/csad/state/estimate") == 0
         # state/estimate: the messages decode to what the estimator published
         sid = client.subscribe("/csad/state/estimate")
@@ -232,9 +234,10 @@ class Watcher(threading.Thread):
                         client.subscribe(topic)
                         subscribed.add(topic)
                 client.pump(0.05)
-                self.received[port] = sum(len(v) for v in client.data.values())
+                # counted as they come (the lists are cut to keep the memory small)
                 for v in client.data.values():
-                    del v[:-10]                      # keep the memory small
+                    self.received[port] += len(v)
+                    del v[:]
         except (ConnectionClosed, OSError):
             return                                   # the bridge died: next one
         finally:

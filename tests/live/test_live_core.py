@@ -5,6 +5,9 @@ import pytest
 
 from csad_common import msgdefs
 from csad_metrics import live_core as core
+from csad_model.config import ConfigError
+
+pytestmark = pytest.mark.core
 
 
 def test_channel_spec_is_raw_cdr_with_the_bags_definition():
@@ -115,3 +118,28 @@ def test_only_a_loopback_bind_goes_without_a_warning():
         assert core.exposure_warning(host) is None
     w = core.exposure_warning("0.0.0.0")
     assert w.startswith("live: warning: --host 0.0.0.0 exposes the whole ROS graph")
+
+
+def test_streams_keep_only_the_newest_events_and_latched_topics_keep_every_message():
+    cfg = core.LiveConfig()
+    assert core.reader_depth("/csad/state/estimate", False, cfg) == 1
+    assert core.reader_depth("/clock", False, cfg) == 1
+    assert core.reader_depth("/diagnostics", False, cfg) == cfg.event_depth
+    assert core.reader_depth("/csad/plant/info", True, cfg) == cfg.event_depth
+    assert core.reader_depth("/rosout", False, core.live_config({"event_depth": 3})) == 3
+
+
+def test_clock_is_read_first_at_a_send():
+    order = core.send_order(["/csad/state/estimate", "/diagnostics", "/clock", "/a"])
+    assert order[0] == "/clock" and sorted(order) == sorted(set(order)) and len(order) == 4
+    assert core.send_order(["/b", "/a"]) == ["/a", "/b"]
+
+
+def test_the_cost_settings_are_checked_with_a_reason():
+    cfg = core.live_config({"send_hz": 10.0, "nice": 0})
+    assert (cfg.send_hz, cfg.nice) == (10.0, 0)
+    for bad, word in (({"send_hz": 0.0}, "send_hz"), ({"send_hz": 1000.0}, "send_hz"),
+                      ({"nice": 20}, "nice"), ({"event_depth": 0}, "event_depth"),
+                      ({"no_such": 1}, "no_such")):
+        with pytest.raises(ConfigError, match=word):
+            core.live_config(bad)

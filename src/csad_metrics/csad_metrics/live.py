@@ -6,10 +6,16 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
   with its ``ros2msg`` schema (csad_common.msgdefs, the bags' definitions), so the app decodes
   it as it decodes our bags; a topic is subscribed in ROS only while a client subscribes to its
   channel (best effort, so a slow or killed bridge never holds a publisher back; latched topics
-  reliable and transient-local, so their last value arrives);
-- ``/clock`` drives the Time capability (simulation); messages are stamped with the newest
-  ``/clock`` (0 before the first, as ROS time under use_sim_time; wall time in a graph
-  without ``/clock``);
+  reliable and transient-local, so their last value arrives): with no app watching, the bridge
+  has no reader in the graph at all, not even of ``/clock``;
+- what it costs (``live_core.LiveConfig``): its readers are never dispatched per message; at
+  ``--send-hz`` (20 Hz of wall time) it takes what each reader holds: the newest message of a
+  stream (history depth 1: a lockstep graph at hundreds of Hz wakes the bridge 20 times a
+  second, DDS drops the rest), every message of an event topic (/diagnostics, latched topics);
+  it runs reniced (``--nice``, 10) so the graph's nodes get the CPU first;
+- ``/clock`` drives the Time capability (simulation) while a client watches a channel;
+  messages are stamped with the newest ``/clock`` (0 before the first, as ROS time under
+  use_sim_time; wall time in a graph without ``/clock``);
 - the Parameters capability is the nodes' ROS parameters through the standard parameter
   services (``/csad/controller.law``: node, dot, parameter); a refusal comes back with the
   node's reason as an error status in the app, the parameter keeps its value;
@@ -25,7 +31,6 @@ Prints ``live: ws://HOST:PORT (open in Foxglove: ...)`` on start; SIGINT/SIGTERM
 from __future__ import annotations
 
 import argparse
-import importlib
 import logging
 import os
 import signal
@@ -49,24 +54,29 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 
+from csad_common.cli import split_ros_args
 from csad_common.spin import make_executor, set_parent_death_signal, watch_parent
+from csad_model.config import ConfigError
 
 from . import live_core as core
+from .live_core import LAYOUT, interface_class  # noqa: F401 - the bridge's public names
 from .plot import SHIP_B, SHIP_L
 
-LAYOUT = "config/foxglove/csad_dp.json"
-BEST_EFFORT = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=50,
-                         reliability=ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.VOLATILE)
-LATCHED_READER = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                            reliability=ReliabilityPolicy.RELIABLE,
-                            durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The node holding the bridge's graph readers: never added to an executor (its readers are
+#: read at the send rate, not dispatched per message).
+READER_NODE = "live_readers"
 
 
-def interface_class(type_name: str):
-    """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type``."""
-    pkg, kind, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+def reader_qos(depth: int, latched: bool) -> QoSProfile:
+    """Best effort, keep the last ``depth`` (a slow or killed bridge never holds a publisher
+    back); a latched topic reliable and transient-local, so its last value arrives."""
+    if latched:
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                          reliability=ReliabilityPolicy.RELIABLE,
+                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
+                      reliability=ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def _fg_parameter(name, type_code, value):
@@ -290,27 +300,28 @@ class _Listener:
 
 class LiveBridge(Node):
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, ns: str = "/csad",
-                 discovery_period_s: float = 0.5, scene_period_s: float = 0.1,
-                 time_period_s: float = 0.02, **kwargs):
+                 config: core.LiveConfig | None = None, **kwargs):
         super().__init__("live", **kwargs)
+        self.config = config = config or core.LiveConfig()
         self.ns = ns.rstrip("/")
         self.lock = threading.Lock()
         self.counts = {"messages": 0, "errors": 0, "channels": 0, "unservable": 0}
         self.errors: list[str] = []
         self.param_subs: set[str] = set()
         self.channels = {}          # topic -> (foxglove Channel, ChannelSpec)
-        self.subs = {}              # topic -> ROS subscription
+        self.subs = {}              # topic -> ROS subscription (on the reader node)
+        self.readers = Node(READER_NODE, start_parameter_services=False)
+        self.param_events = None    # /parameter_events, while the app subscribes parameters
         self.unservable = {}        # topic -> reason
         self.fg_services = {}          # name -> type
         self.clock_ns = None
-        self.time_period_s = time_period_s
-        self._sent_ns, self._sent_at = None, 0.0
-        self._poke = True
+        self._sent_ns = None
         self.latest = {}            # scene input key -> raw message
         self.scene_topics = {f"{self.ns}/{v}": k for k, v in core.SCENE_INPUTS.items()}
         self.trail = core.Trail()
         self.outline = core.outline_body(SHIP_L, SHIP_B)
-        self.gateway = Gateway([self.get_fully_qualified_name()])
+        self.gateway = Gateway([self.get_fully_qualified_name(),
+                                self.readers.get_fully_qualified_name()])
         self.ctx = foxglove.Context()
         self.server = foxglove.start_server(
             name="csad-dp", host=host, port=port, context=self.ctx,
@@ -321,13 +332,11 @@ class LiveBridge(Node):
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         self._scene_types = {"estimate": Odometry, "target": MultiDOFJointTrajectory,
                              "reference": MultiDOFJointTrajectory}
-        self.create_subscription(interface_class("rcl_interfaces/msg/ParameterEvent"),
-                                 "/parameter_events", self._on_parameter_event, 100)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()
-        self.create_timer(discovery_period_s, self._discover, clock=steady)
-        self.create_timer(0.05, self._reconcile, clock=steady)
-        self.create_timer(scene_period_s, self._publish_scene, clock=steady)
+        self.create_timer(config.discovery_period_s, self._discover, clock=steady)
+        self.create_timer(1.0 / config.send_hz, self._send, clock=steady)
+        self.create_timer(1.0 / config.scene_hz, self._publish_scene, clock=steady)
 
     # ---------------------------------------------------------------- graph -> channels
     @property
@@ -335,7 +344,8 @@ class LiveBridge(Node):
         return self.server.port
 
     def poke(self):
-        self._poke = True
+        """A client (un)subscribed a channel: the readers follow at the next send (at most
+        1 / send_hz later); nothing to do from the SDK's thread."""
 
     def report(self, errors):
         """Bad input from the app: counted, logged in one line, shown in the app."""
@@ -422,36 +432,60 @@ class LiveBridge(Node):
         return want
 
     def _reconcile(self):
-        self._broadcast_time(force=True)
+        """Readers for exactly the watched topics (none while no app watches)."""
         want = self._wanted()
+        if want:                                       # an app watches: /clock is its time
+            want.update(t for t in ("/clock",) if t in self.channels)
         for topic in want - set(self.subs):
-            _ch, spec, cls = self.channels[topic]
+            _ch, _spec, cls = self.channels[topic]
             infos = self.get_publishers_info_by_topic(topic)
             latched = core.is_latched(
                 "transient_local" if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
                 else "volatile" for i in infos)
-            self.subs[topic] = self.create_subscription(
-                cls, topic, lambda data, t=topic: self._on_msg(t, data),
-                LATCHED_READER if latched else BEST_EFFORT, raw=True)
+            qos = reader_qos(core.reader_depth(topic, latched, self.config), latched)
+            # no callback runs: the reader node is in no executor, _send takes its messages
+            self.subs[topic] = self.readers.create_subscription(
+                cls, topic, lambda _data: None, qos, raw=True)
         for topic in set(self.subs) - want:
             self._unsubscribe(topic)
+        with self.lock:
+            watch_params = bool(self.param_subs)
+        if watch_params and self.param_events is None:
+            self.param_events = self.create_subscription(
+                interface_class("rcl_interfaces/msg/ParameterEvent"), "/parameter_events",
+                self._on_parameter_event, 100)
+        elif not watch_params and self.param_events is not None:
+            self.destroy_subscription(self.param_events)
+            self.param_events = None
 
     def _unsubscribe(self, topic):
         sub = self.subs.pop(topic, None)
         if sub is not None:
-            self.destroy_subscription(sub)
+            self.readers.destroy_subscription(sub)
         if topic in self.scene_topics:
             self.latest.pop(self.scene_topics[topic], None)
 
-    def _broadcast_time(self, force=False):
-        """The app's time, at most every ``time_period_s`` of wall time (a lockstep run can
-        tick /clock at kHz: every tick would flood a client's control queue)."""
-        now = time.monotonic()
+    def _send(self):
+        """At ``send_hz``: readers for the watched topics, then what each holds to the app
+        (/clock first, its newest time to the Time capability)."""
+        self._reconcile()
+        for topic in core.send_order(self.subs):
+            sub = self.subs[topic]
+            with sub.handle:
+                while True:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    self._on_msg(topic, taken[0])
+        self._broadcast_time()
+
+    def _broadcast_time(self):
+        """The app's time: the newest /clock, once per send (a lockstep run ticks /clock at
+        hundreds of Hz: every tick would flood a client's control queue)."""
         if self.clock_ns is None or self.clock_ns == self._sent_ns:
             return
-        if force or now - self._sent_at >= self.time_period_s:
-            self.server.broadcast_time(self.clock_ns)
-            self._sent_ns, self._sent_at = self.clock_ns, now
+        self.server.broadcast_time(self.clock_ns)
+        self._sent_ns = self.clock_ns
 
     def _now_ns(self):
         """Simulated time where the graph has a /clock (0 until the first one arrives, as ROS
@@ -466,8 +500,6 @@ class LiveBridge(Node):
                 self.clock_ns = core.clock_ns(data)
             except ValueError:
                 pass
-            else:
-                self._broadcast_time()
         key = self.scene_topics.get(topic)
         if key is not None:
             self.latest[key] = data
@@ -522,6 +554,9 @@ class LiveBridge(Node):
     def close(self):
         self.server.stop()
         self.gateway.close()
+        for topic in list(self.subs):
+            self._unsubscribe(topic)
+        self.readers.destroy_node()
 
 
 def address_line(host: str, port: int, url: str | None) -> str:
@@ -531,15 +566,26 @@ def address_line(host: str, port: int, url: str | None) -> str:
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    user = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    user, ros_args = split_ros_args(argv[1:])
     ap = argparse.ArgumentParser(prog="live", description="Serve the ROS graph to the "
                                  "Foxglove app (WebSocket, foxglove-sdk).")
     ap.add_argument("--host", default="127.0.0.1",
                     help="address to bind (default 127.0.0.1; another one exposes the graph)")
     ap.add_argument("--port", type=int, default=8765, help="port (0: any free port)")
     ap.add_argument("--ns", default="/csad", help="the graph's namespace (for the scene)")
+    defaults = core.LiveConfig()
+    ap.add_argument("--send-hz", type=float, default=defaults.send_hz,
+                    help="rate the watched topics are read and sent to the app (Hz of wall "
+                    f"time; default {defaults.send_hz:g}: a stream sends its newest message)")
+    ap.add_argument("--nice", type=int, default=defaults.nice,
+                    help=f"niceness added to the bridge (default {defaults.nice}; 0: none)")
     args = ap.parse_args(user)
+    try:
+        config = core.live_config({"send_hz": args.send_hz, "nice": args.nice})
+    except ConfigError as exc:
+        ap.error(str(exc))
+    if config.nice:
+        os.nice(config.nice)                   # the graph's nodes first on a busy machine
     warning = core.exposure_warning(args.host)
     if warning:
         print(warning, file=sys.stderr)
@@ -560,7 +606,7 @@ def main(argv=None):
     ex = None
     code = 0
     try:
-        node = LiveBridge(host=args.host, port=args.port, ns=args.ns)
+        node = LiveBridge(host=args.host, port=args.port, ns=args.ns, config=config)
         print(address_line(args.host, node.port, node.server.app_url()), flush=True)
         ex = make_executor()
         ex.add_node(node)

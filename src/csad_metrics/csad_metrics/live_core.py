@@ -9,13 +9,17 @@ then the ROS parameter name (which may hold dots itself), e.g. ``/csad/controlle
 """
 from __future__ import annotations
 
+import importlib
 import math
 import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 from csad_common import msgdefs
+from csad_model.config import build, param
 
+#: The shipped layout for the Foxglove app (relative to the project's root).
+LAYOUT = "config/foxglove/csad_dp.json"
 #: Message encoding and schema encoding of every graph channel (as rosbag2 writes them).
 ENCODING = "cdr"
 SCHEMA_ENCODING = "ros2msg"
@@ -58,6 +62,49 @@ class LiveError(ValueError):
     """Bad input from the app (an unknown name, a value of the wrong type): one line."""
 
 
+# ------------------------------------------------------------------------- what it costs
+#: Topics whose every message matters to the app (several publishers, events, not a stream):
+#: all of their messages since the last send are sent, not only the newest.
+EVENT_TOPICS = ("/diagnostics", "/rosout", "/parameter_events")
+
+
+@dataclass(frozen=True)
+class LiveConfig:
+    """How much of the graph the bridge reads, and how often (its cost to the graph)."""
+
+    send_hz: float = param(20.0, "how often the watched topics are read and sent to the app "
+                           "(Hz of wall time): a stream topic sends its newest message, so a "
+                           "lockstep graph publishing at hundreds of Hz costs the bridge only "
+                           "this rate", lo=0.5, hi=200.0)
+    event_depth: int = param(10, "messages kept between two sends of an event topic "
+                             "(/diagnostics, /rosout, /parameter_events, latched topics), all "
+                             "of which are sent", lo=1, hi=1000)
+    scene_hz: float = param(10.0, "rate of the bridge's own scene (ship, path, target; Hz of "
+                            "wall time)", lo=0.5, hi=100.0)
+    discovery_period_s: float = param(0.5, "how often the graph's topics and services are "
+                                      "looked up (s of wall time)", lo=0.05, hi=30.0)
+    nice: int = param(10, "niceness added to the bridge's process (os.nice): on a loaded "
+                      "machine the graph's nodes get the CPU first", lo=0, hi=19)
+
+
+def live_config(values: dict | None = None) -> LiveConfig:
+    """A checked LiveConfig (ConfigError with the reason for a value out of range)."""
+    return build(LiveConfig, values)
+
+
+def reader_depth(topic: str, latched: bool, config: LiveConfig) -> int:
+    """History depth of the bridge's reader of ``topic``: 1 for a stream (only the newest is
+    sent, at ``send_hz``; DDS drops the older ones without waking the bridge), ``event_depth``
+    for an event or latched topic (every message is sent)."""
+    return config.event_depth if latched or topic in EVENT_TOPICS else 1
+
+
+def send_order(topics) -> list:
+    """The order the topics are read at a send: /clock first, so every message of the send is
+    stamped with the newest simulated time and log times never go back."""
+    return sorted(topics, key=lambda t: (t != "/clock", t))
+
+
 # ------------------------------------------------------------------------- channels
 @dataclass(frozen=True)
 class ChannelSpec:
@@ -66,6 +113,12 @@ class ChannelSpec:
     schema: str
     encoding: str = ENCODING
     schema_encoding: str = SCHEMA_ENCODING
+
+
+def interface_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` or ``pkg/srv/Type`` (imported by name; no rclpy)."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
 def channel_spec(topic: str, type_name: str) -> ChannelSpec:
