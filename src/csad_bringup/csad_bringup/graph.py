@@ -1,5 +1,7 @@
-"""The node graph in one process (for tests and the in-process runner): every node of a profile
-on one executor, in lockstep, with the profile's parameters as overrides."""
+"""The node graph in one process (for tests and the in-process runner): the nodes of
+:func:`csad_bringup.pipeline.describe` on one executor, in lockstep, with the same parameters
+(the profile's, then the description's extras, then ``overrides``) and the same remaps as the
+``ros2 run`` commands of ``scripts/run_4corner.sh``."""
 from __future__ import annotations
 
 import time
@@ -9,9 +11,10 @@ from rclpy.parameter import Parameter
 
 from csad_common.paramfile import ros_parameters
 
-from .profiles import profile_path
+from .pipeline import GRAPH_NODES, describe, node_class
 
-NODES = ("plant", "estimator", "controller", "guidance", "metrics")
+#: The graph's own nodes (the allocator joins when the plant has six thrusters).
+NODES = tuple(n for n in GRAPH_NODES if n != "allocator")
 
 
 def _param(name, value):
@@ -21,59 +24,39 @@ def _param(name, value):
 
 
 def remaps_for(feedback: str) -> dict:
-    """Topic remappings per node for the profile's feedback choice."""
-    if feedback == "measured":
-        return {"controller": {"state/estimate": "sim/measurement"},
-                "guidance": {"state/estimate": "sim/measurement"},
-                "metrics": {"state/estimate": "sim/measurement"}}
-    if feedback == "truth":
-        return {n: {"state/estimate": "state/truth"} for n in ("controller", "guidance",
-                                                                "metrics")}
-    return {}
+    """Topic remappings per node for a feedback choice (from the description)."""
+    from .pipeline import ESTIMATE_READERS, FEEDBACK_TOPIC
+    topic = FEEDBACK_TOPIC[feedback]
+    return {n: {"state/estimate": topic} for n in ESTIMATE_READERS} if topic else {}
 
 
 def node_overrides(profile: str, node: str, extra: dict | None = None, *, sim: bool = True):
-    values = ros_parameters(profile_path(profile), node)
-    if extra:
-        values.update(extra)
-    params = [_param(k, v) for k, v in values.items()]
-    params.append(Parameter("use_sim_time", value=sim))
-    return params
+    """A node's parameters as the description gives them, as ``parameter_overrides``
+    (``extra`` wins; ``sim`` sets ``use_sim_time``)."""
+    pipe = describe(profile, overrides={node: dict(extra or {})}, nodes=(node,))
+    if node in pipe.names:
+        values = pipe.node(node).parameters()
+    else:       # not in this profile's graph (an estimator under measured feedback)
+        values = {**ros_parameters(pipe.profile_path, node), **(extra or {})}
+    values["use_sim_time"] = sim
+    return [_param(k, v) for k, v in values.items()]
 
 
 def build_graph(profile: str = "lab2", *, namespace: str = "/csad", overrides=None,
                 context=None, nodes=NODES):
     """Create the nodes of ``profile``; ``overrides`` maps node -> {param: value}."""
-    from csad_control.node import ControllerNode
-    from csad_estimator.node import EstimatorNode
-    from csad_guidance.node import GuidanceNode
-    from csad_metrics.node import MetricsNode
-    from csad_plant.node import PlantNode
-    from csad_thrusters.node import AllocatorNode
-    classes = {"plant": PlantNode, "estimator": EstimatorNode, "controller": ControllerNode,
-               "guidance": GuidanceNode, "metrics": MetricsNode, "allocator": AllocatorNode}
-    overrides = overrides or {}
-    feedback = ros_parameters(profile_path(profile), "pipeline").get("feedback", "estimator")
-    plant_values = {**ros_parameters(profile_path(profile), "plant"),
-                    **overrides.get("plant", {})}
-    if plant_values.get("thrusters.model") == "six" and "allocator" not in nodes:
-        # CSAD's six thrusters: the allocator between the controller and the plant
-        nodes = (*nodes, "allocator")
-    remaps = remaps_for(feedback)
+    pipe = describe(profile, namespace=namespace, overrides=overrides, nodes=nodes)
     out = {}
-    for name in nodes:
-        extra = dict(overrides.get(name, {}))
-        if name == "plant" and feedback == "truth":
-            extra.setdefault("node.lockstep_wait", "every_step")
-        params = node_overrides(profile, name, extra, sim=name != "plant")
+    for spec in pipe.graph_nodes():
         args = []
-        for src, dst in remaps.get(name, {}).items():
+        for src, dst in spec.remaps:
             args += ["-r", f"{src}:={dst}"]
-        kwargs = {"namespace": namespace, "parameter_overrides": params,
+        kwargs = {"namespace": spec.namespace,
+                  "parameter_overrides": [_param(k, v) for k, v in spec.parameters().items()],
                   "cli_args": ["--ros-args", *args] if args else None}
         if context is not None:
             kwargs["context"] = context
-        out[name] = classes[name](**kwargs)
+        out[spec.name] = node_class(spec)(**kwargs)
     return out
 
 

@@ -9,8 +9,12 @@ Per sample k at t_k = k / rate (exactly what the lockstep DDS run does, message 
 4. the controller answers estimate + target with the applied force;
 5. the plant takes the force and integrates to t_{k+1}; metrics add the interval.
 
-Headings pass through the quaternion round trip of the messages, so with the same seed the twin
-and the DDS run compute the same numbers.
+The calls are named by the stages of the graph's description
+(``csad_bringup.pipeline.STAGES``; ``run(trace=[...])`` records them, and a test holds them to
+``pipeline.describe(profile).stages``): which cores run, in which order, is written once.
+
+Headings pass through the quaternion round trip of the messages (:func:`_rt`), so with the same
+seed the twin and the DDS run compute the same numbers.
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ from csad_plant.core import Plant
 from csad_thrusters.allocation import Allocator
 from csad_thrusters.dynamics import failed_for_allocation
 
+from . import pipeline as stage
 from .profiles import Profile, load_profile
 
 LOG_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "x_hat", "y_hat", "psi_hat", "u_hat",
@@ -66,18 +71,28 @@ class RunResult:
 
 
 def _rt(eta):
-    """A pose as it comes out of a message (the heading through its quaternion)."""
+    """A pose as it comes out of a message (the heading through its quaternion).
+
+    Every pose the twin hands from one core to the next goes through this, because in the DDS
+    graph it goes through a message: ``psi -> quaternion -> psi`` changes the last bits of the
+    heading, and without the round trip the twin and the DDS run part after a few thousand
+    samples (the twin-equality tests hold them to 1e-6; bit for bit in practice). It is the
+    only reason ``csad_model.frames.roundtrip`` exists."""
     return (eta[0], eta[1], roundtrip(eta[2]))
 
 
 def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: str | None = None,
         seed: int | None = None, max_time_s: float | None = None, log: bool = True,
-        progress=None, hooks=None, overrides: dict | None = None) -> RunResult:
+        progress=None, hooks=None, overrides: dict | None = None,
+        trace: list | None = None) -> RunResult:
     """Run the full 4-corner test offline and return its metrics and log.
 
     ``hooks`` maps a sample index to a callable ``f(k, parts)`` run before that sample (for
     tests: switch laws, kill the estimator, ...). ``progress(t_s, leg)`` is called each second.
+    ``trace``, a list: ``(k, stage)`` is appended for every call of a core (the names of
+    ``csad_bringup.pipeline.STAGES``), in the order made.
     """
+    tr = trace.append if trace is not None else None
     overrides = {k: dict(v) for k, v in (overrides or {}).items()}
     if law is not None or handling is not None:
         overrides.setdefault("controller", {}).update(
@@ -98,7 +113,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
     est = make_estimator(prof.estimator)
     ctl = Controller(prof.controller)
     gd = Guidance(prof.guidance)
-    met, met_truth, met_ref = Metrics(), Metrics(), Metrics()
+    # the per-thruster shaft power with the metrics node's propellers (its propeller.* params)
+    met, met_truth, met_ref = Metrics(propeller=prof.metrics.propeller), Metrics(), Metrics()
     feedback = prof.pipeline.feedback
     uses_cg = prof.controller.uses_cg
     t_end = max_time_s if max_time_s is not None else prof.metrics.max_time_s
@@ -122,6 +138,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                     est = parts["estimator"] = res["estimator"]
         t = plant.t
         meas, started = plant.measure()
+        if tr:
+            tr((k, stage.MEASURE))
         for f in started:
             faults.append(f.as_dict())
         truth_eta, truth_nu = plant.eta, plant.nu
@@ -136,6 +154,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
         elif estimator_alive:
             est.set_applied_force(ctl.tau_applied)
             if meas is not None:
+                if tr:
+                    tr((k, stage.ESTIMATE))
                 # In lockstep the watchdog is off: a drop-out answers nothing, the thrust is held
                 # and the estimator dead-reckons across the gap when the stream resumes.
                 r = est.step(t, _rt(meas.eta_ned))
@@ -146,6 +166,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
             eta_h, nu_h, mode = e_out
             last_est = e_out
             g = gd.step(t, eta_h)
+            if tr:
+                tr((k, stage.GUIDE))
             if g.switched:
                 switches.append(k)
             target = Target(_rt(g.eta), g.deta, g.ddeta)
@@ -156,24 +178,38 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                     out = ctl.step(t, eta_h, nu_h, target)
                 except ControllerError:
                     out = ctl.safe_step(t)
+            if tr:
+                tr((k, stage.CONTROL))
             if alloc is not None:
                 a = alloc.allocate(out.tau_applied)
+                if tr:
+                    tr((k, stage.ALLOCATE))
                 plant.command_thrusters(a.command_n, a.alpha_rad, t)
             else:
                 plant.command(out.tau_applied, t)
+            if tr:
+                tr((k, stage.ACTUATE))
             tau = out.tau_applied
             ref = out.reference if out.reference is not None else target.eta
             leg = g.leg
-            met.update(t, eta_h, nu_h, target.eta, tau, leg)
+            if alloc is not None:   # the allocator's command, as the metrics node joins it
+                met.update(t, eta_h, nu_h, target.eta, tau, leg, thrust_n=a.command_n,
+                           alpha_rad=a.alpha_rad)
+            else:
+                met.update(t, eta_h, nu_h, target.eta, tau, leg)
             met_truth.update(t, truth_eta, truth_nu, target.eta, tau, leg)
             if uses_cg:
                 met_ref.update(t, eta_h, nu_h, ref, tau, leg)
+            if tr:
+                tr((k, stage.METRICS))
             if rows is not None:
                 rows.append((t, *truth_eta, *truth_nu, *eta_h, *nu_h, *target.eta, *ref, *tau,
                              *out.tau_desired, leg, met.e, MODE_CODES.get(mode, -1)))
             if g.done:
                 completed = True
                 plant.advance()
+                if tr:
+                    tr((k, stage.ADVANCE))
                 break
         elif rows is not None and last_est is not None:
             # no estimate this sample: the thrust is held
@@ -181,6 +217,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                          *gd.goal(), *gd.goal(), *ctl.tau_applied, *ctl.tau_desired, gd.leg,
                          met.e, -1))
         plant.advance()
+        if tr:
+            tr((k, stage.ADVANCE))
         if alloc is not None and plant.thruster_out is not None:
             failed = failed_for_allocation(plant.thruster_out.active)
             if failed != failed_seen:
@@ -242,6 +280,7 @@ def main(argv=None):
     import json
     import sys
     from csad_model.config import ConfigError
+    from csad_common.cli import user_args
     ap = argparse.ArgumentParser(prog="twin", description=main.__doc__)
     ap.add_argument("--profile", default="lab2")
     ap.add_argument("--controller", default=None)
@@ -249,7 +288,7 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--max-time", type=float, default=None)
     ap.add_argument("--json", action="store_true", help="print the summary as JSON")
-    args = ap.parse_args(argv)
+    args = ap.parse_args(user_args(argv))
 
     def prog(t, leg):
         if int(t) % 30 == 0:
