@@ -20,6 +20,7 @@ def _pose_bytes(k):
     return serialize_message(pose_msg((0.01 * k, 0.0, 0.0), ns_to_stamp(k * 10_000_000)))
 
 
+@pytest.mark.ros
 def test_writer_bag_reads_with_rosbags_and_mcap(tmp_path):
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
@@ -48,6 +49,7 @@ def test_writer_bag_reads_with_rosbags_and_mcap(tmp_path):
     assert len(msgs) == 500 and msgs[-1].pose.position.x == pytest.approx(4.99)
 
 
+@pytest.mark.ros
 def test_bag_split_by_duration_reads_as_one(tmp_path):
     """A new file every split_s of log time (rosbag2's --max-bag-duration): each file a whole
     MCAP file, metadata.yaml lists them, BagReader and rosbags read them as one bag."""
@@ -80,11 +82,13 @@ def test_bag_split_by_duration_reads_as_one(tmp_path):
         assert sum(1 for _ in ar.messages()) == 780
 
 
+@pytest.mark.core
 def test_split_must_be_positive(tmp_path):
     with pytest.raises(BagError, match="split_s must be positive"):
         BagWriter(tmp_path / "z", split_s=0.0)
 
 
+@pytest.mark.ros
 def test_truncated_bag_is_read_as_far_as_readable(tmp_path):
     bag = tmp_path / "t"
     with BagWriter(bag, chunk_size=4096) as w:
@@ -100,6 +104,7 @@ def test_truncated_bag_is_read_as_far_as_readable(tmp_path):
     assert r.error and "truncated or corrupt" in r.error
 
 
+@pytest.mark.core
 def test_not_a_bag_is_refused_clearly(tmp_path):
     (tmp_path / "x").mkdir()
     (tmp_path / "x" / "x_0.mcap").write_bytes(b"not an mcap file at all")
@@ -131,7 +136,7 @@ while time.monotonic() - t0 < {seconds}:
 """
 
 
-@pytest.mark.ros
+@pytest.mark.system
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT, signal.SIGTERM])
 def test_recorder_crash_safety_and_clean_close(tmp_path, sig):
     from mcap.reader import make_reader

@@ -55,6 +55,7 @@ def _payload(k, size):
     return serialize_message(String(data=f"{k:08d}" + os.urandom(size // 2).hex()))
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("budget", [3000, 40_000, 77_777, 150_001])
 def test_injected_enospc(tmp_path, monkeypatch, budget):
     """The write layer fails with ENOSPC after ``budget`` bytes (the last write partly done)."""
@@ -111,6 +112,7 @@ def _umount(path: Path):
         subprocess.run(["umount", "-l", str(path)], capture_output=True)
 
 
+@pytest.mark.system
 def test_disk_full_for_real_writer(tmp_path):
     """A 3 MiB tmpfs filled by the writer (incompressible data, split files)."""
     mnt = tmp_path / "mnt"
@@ -157,7 +159,7 @@ while time.monotonic() - t0 < 30:
 """
 
 
-@pytest.mark.ros
+@pytest.mark.system
 def test_disk_full_for_real_recorder(tmp_path):
     """The recorder on a 4 MiB tmpfs fed 1 MB/s of incompressible data: it says so in one
     line, exits 1, and leaves a whole bag."""

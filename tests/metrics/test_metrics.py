@@ -6,6 +6,8 @@ import pytest
 from csad_metrics.core import Metrics, scaled_error
 from csad_metrics.join import MetricsJoin
 
+pytestmark = pytest.mark.core
+
 
 def test_scaled_error_eq_2_87_2_88():
     assert scaled_error((2.0, 0.0, 0.0), (0.0, 0.0, 0.0)) == pytest.approx(0.5)

@@ -1,11 +1,10 @@
 """Issue 10 item 4, metrics side: a message stamped further ahead of the node's clock than
 ``node.max_future_s`` is refused, counted and reported on /diagnostics; it must not become the
 latest stamp (on the old code the true samples after it were ignored as old)."""
-import time
-
 import pytest
 
 from csad_metrics.join import MetricsJoin
+from rosutil import spin_until
 
 MS = 1_000_000
 
@@ -16,6 +15,7 @@ def _feed(j, ns, now_ns):
     return j.add_tau(ns, (0.1, 0.0, 0.0), now_ns=now_ns)
 
 
+@pytest.mark.core
 def test_join_refuses_a_future_stamp_and_keeps_the_true_samples():
     ref, j = MetricsJoin(), MetricsJoin()
     t0 = 5_000 * MS
@@ -33,6 +33,7 @@ def test_join_refuses_a_future_stamp_and_keeps_the_true_samples():
     assert j.target.samples == 22 and ref.target.samples == 40
 
 
+@pytest.mark.core
 def test_join_without_a_clock_accepts_every_stamp():
     j = MetricsJoin()
     _feed(j, 10_000 * MS, None)
@@ -69,15 +70,9 @@ def test_metrics_node_refuses_a_future_stamp_and_reports_it(ros):
     for n in (node, io):
         ex.add_node(n)
 
-    def spin_until(cond, timeout=10.0):
-        t_end = time.monotonic() + timeout
-        while not cond() and time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.02)
-        return cond()
-
     try:
-        assert spin_until(lambda: all(p.get_subscription_count() > 0
-                                      for p in (clock, est, tgt, tau)))
+        assert spin_until(ex, lambda: all(p.get_subscription_count() > 0
+                                          for p in (clock, est, tgt, tau)))
         t0 = 5_000 * MS
 
         def publish(ns):
@@ -91,18 +86,18 @@ def test_metrics_node_refuses_a_future_stamp_and_reports_it(ros):
             c = Clock()
             c.clock = ns_to_stamp(now)
             clock.publish(c)
-            assert spin_until(lambda: node.get_clock().now().nanoseconds >= now)
+            assert spin_until(ex, lambda: node.get_clock().now().nanoseconds >= now)
             publish(now)
             if k == 20:
                 publish(now + 10_000 * MS)          # one sample stamped 10 s ahead
-            assert spin_until(lambda: node.join.target.samples >= k + 1), \
+            assert spin_until(ex, lambda: node.join.target.samples >= k + 1), \
                 f"sample {k} not processed (samples {node.join.target.samples})"
         assert node.join.target.samples == 40
         assert node.join.refused_future == {"estimate": 1, "target": 1, "tau": 1}
         diags.clear()
         node._diagnostics()
-        assert spin_until(lambda: any(s.name == "csad/metrics" for d in diags
-                                      for s in d.status))
+        assert spin_until(ex, lambda: any(s.name == "csad/metrics" for d in diags
+                                          for s in d.status))
         st = [s for d in diags for s in d.status if s.name == "csad/metrics"][-1]
         vals = {kv.key: kv.value for kv in st.values}
         assert st.level == dg.WARN

@@ -6,6 +6,8 @@ import pytest
 from csad_common.msgtypes import (MessageTypeError, canonical, is_message_type, message_class,
                                   split_type)
 
+pytestmark = pytest.mark.core
+
 
 def test_installed_messages_load_in_both_forms():
     from geometry_msgs.msg import PoseStamped

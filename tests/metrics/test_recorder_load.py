@@ -65,7 +65,8 @@ def _bag_counts(bag):
             for t in info["topics_with_message_count"]}
 
 
-@pytest.mark.ros
+@pytest.mark.system
+@pytest.mark.slow
 def test_no_sample_lost_under_cpu_load_and_a_recorder_stall(tmp_path):
     bag = tmp_path / "load"
     rec = subprocess.Popen(["ros2", "run", "csad_metrics", "record", "-o", str(bag)],

@@ -6,7 +6,10 @@ import subprocess
 import sys
 import time
 
+import pytest
 import yaml
+
+pytestmark = pytest.mark.system
 
 
 def test_recorder_closes_its_bag_and_exits_when_its_run_dies(tmp_path):

@@ -60,6 +60,7 @@ def _record_ends(data: bytes):
     return out
 
 
+@pytest.mark.ros
 def test_reindex_a_bag_cut_anywhere(tmp_path):
     """Every cut a crash can leave (at each record boundary, inside a record, between a
     chunk and its message indexes): reindex keeps every message the stream reader reads and
@@ -104,6 +105,7 @@ def test_reindex_a_bag_cut_anywhere(tmp_path):
         assert ((bag / "metadata.yaml").read_bytes(), (bag / "src_0.mcap").read_bytes()) == before
 
 
+@pytest.mark.core
 def test_reindex_refuses_what_is_not_a_bag(tmp_path):
     with pytest.raises(BagError, match="does not exist"):
         reindex(tmp_path / "nope")
@@ -134,6 +136,7 @@ while True:
 """
 
 
+@pytest.mark.system
 @pytest.mark.parametrize("split_s", [600.0, 0.7])
 def test_sigkill_of_a_writer_under_load_then_reindex(tmp_path, split_s):
     """A writer killed at full speed (some 10 kHz, split files or one): what it reported
@@ -195,7 +198,7 @@ while time.monotonic() - t0 < seconds:
 """
 
 
-@pytest.mark.ros
+@pytest.mark.system
 def test_sigkill_of_the_recorder_under_load_then_reindex(tmp_path):
     """The recorder killed while 1 kHz of poses stream in: at most 0.5 s of them is lost,
     and after ``reindex`` rosbags and mcap's make_reader read the bag, metadata.yaml true."""
@@ -261,6 +264,7 @@ def _run_bag(path, n=3000, every_ms=10):
             w.write("/csad/control/tau", ns, serialize_message(wrench_msg((0.1, 0.0, 0.0), st)))
 
 
+@pytest.mark.ros
 def test_evaluate_and_plot_read_a_crashed_bag_then_reindex(tmp_path, capsys):
     from csad_metrics import evaluate, plot
     bag = tmp_path / "run"

@@ -29,6 +29,8 @@ from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Message, 
 from mcap.stream_reader import StreamReader, get_chunk_data_stream
 from mcap.writer import CompressionType, Writer
 
+from csad_model.timebase import ns_to_s, s_to_ns
+
 from .msgdefs import definition, type_hash
 
 
@@ -123,7 +125,7 @@ class BagWriter:
         self._comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                       "none": CompressionType.NONE}[compression]
         self._chunk_size = chunk_size
-        self.split_ns = None if split_s is None else int(split_s * 1e9)
+        self.split_ns = None if split_s is None else s_to_ns(split_s)
         self.topics: dict[str, _Topic] = {}
         self.files: list[dict] = []          # path, t_min, t_max, count of each file
         self.flush_period_s = flush_period_s
@@ -278,7 +280,7 @@ class BagWriter:
         try:
             rep = reindex(self.path)
             kept = (f"bag closed with {rep.messages} messages up to the last complete chunk "
-                    f"(t = {(rep.t_max - rep.t_min) * 1e-9:.2f} s), metadata.yaml true"
+                    f"(t = {ns_to_s(rep.t_max - rep.t_min):.2f} s), metadata.yaml true"
                     if rep.messages else "bag closed, no message reached the disk")
         except (BagError, OSError) as exc2:
             kept = ("nothing was recorded" if self.count == 0 else
@@ -646,7 +648,7 @@ class ReindexReport:
 
     def line(self) -> str:
         n = len(self.files)
-        span = (self.t_max - self.t_min) * 1e-9 if self.t_min is not None else 0.0
+        span = ns_to_s(self.t_max - self.t_min) if self.t_min is not None else 0.0
         parts = [f"{self.bag}: {self.messages} messages, {span:.2f} s in {n} file(s)"]
         sealed = [s for s in self.files if s.sealed]
         if sealed:

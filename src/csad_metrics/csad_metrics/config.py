@@ -2,6 +2,7 @@
 from dataclasses import dataclass
 
 from csad_model.config import param
+from csad_thrusters.config import PropellerConfig
 
 
 @dataclass(frozen=True)
@@ -10,3 +11,6 @@ class MetricsConfig:
                               lo=1.0, hi=1e6)
     run_dir: str = param("", "directory for summary.json and metrics.csv ('' = none)")
     publish_every: int = param(10, "publish live metrics every N samples", lo=1, hi=100000)
+    #: the propellers of the per-thruster shaft power (csad_metrics.core.shaft_power_w); the
+    #: thrusters' own defaults (csad_thrusters.config), to be kept equal to the allocator's
+    propeller: PropellerConfig = PropellerConfig()

@@ -2,20 +2,27 @@
 
 The live node and ``evaluate`` (a recorded bag) both use :class:`MetricsJoin`, so they compute
 the same numbers from the same messages. A sample is complete when the estimate, the target and
-the applied force with its stamp are there (and the truth / governed reference when expected).
+the applied force with its stamp are there (and the truth / governed reference / per-thruster
+command when expected). The per-thruster command (``thrusters/command``, stamped with the force
+it answers) feeds the headline metrics' per-thruster figures (csad_metrics.core).
 
 Given the clock (``now_ns``: the live node's clock at receipt, or a bag's log time, which is the
 recorder's clock at receipt), a message stamped more than ``max_future_ns`` ahead of it is
 refused and counted (csad_common.stamps, the one stamp policy): taken, it would become the
-latest processed stamp and every true sample after it would be ignored as old.
+latest processed stamp and every true sample after it would be ignored as old. A message older
+than the last processed stamp is ignored (as for every stream); a per-thruster command that is
+not six finite thrusts and azimuths is refused and counted (``refused_invalid``).
 """
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, s_to_ns
+from csad_model.timebase import ns_to_s
+from csad_thrusters.config import N_THRUSTERS, PropellerConfig
 
 from .core import LABELS, Metrics
 
@@ -30,12 +37,14 @@ class Sample:
     tau: tuple | None = None
     truth: tuple | None = None          # (eta, nu)
     reference: tuple | None = None
+    thrusters: tuple | None = None      # (thrust_n, alpha_rad), six each
 
 
 @dataclass
 class MetricsJoin:
     expect_truth: bool = False
     expect_reference: bool = False
+    expect_thrusters: bool = False
     max_pending: int = 2000
     target: Metrics = field(default_factory=Metrics)
     truth: Metrics = field(default_factory=Metrics)
@@ -51,13 +60,29 @@ class MetricsJoin:
     max_future_ns: int = s_to_ns(DEFAULT_MAX_FUTURE_S)
     refused_future: dict = field(default_factory=dict)     # stream -> stamps refused
     last_refusal: str = ""
+    refused_invalid: dict = field(default_factory=dict)    # stream -> messages refused
+    propeller: PropellerConfig | None = None    # of the per-thruster shaft power (None: default)
+
+    def __post_init__(self):
+        if self.propeller is not None:
+            self.target.propeller = self.propeller
+
+    def refuse_invalid(self, stream: str, reason: str):
+        """Count a message refused for its content (the node's decoding, or the join's
+        check); ``reason`` becomes ``last_refusal``."""
+        self.refused_invalid[stream] = self.refused_invalid.get(stream, 0) + 1
+        self.last_refusal = f"{stream}: {reason}"
+
+    @property
+    def refused_invalid_total(self) -> int:
+        return sum(self.refused_invalid.values())
 
     def _future(self, stream: str, ns: int, now_ns: int | None) -> bool:
         """True (counted) if ``ns`` is further ahead of the clock ``now_ns`` than allowed."""
         if now_ns is None or check_stamp(ns, now_ns, max_future_ns=self.max_future_ns) != FUTURE:
             return False
         self.refused_future[stream] = self.refused_future.get(stream, 0) + 1
-        self.last_refusal = f"{stream} stamped {(ns - now_ns) * 1e-9:.3f} s ahead of the clock"
+        self.last_refusal = f"{stream} stamped {ns_to_s(ns - now_ns):.3f} s ahead of the clock"
         return True
 
     @property
@@ -106,10 +131,26 @@ class MetricsJoin:
         self._get(ns).reference = eta
         return self._flush()
 
+    def add_thrusters(self, ns, thrust_n, alpha_rad, now_ns=None):
+        """The allocator's per-thruster command at the stamp of the force it answers."""
+        if ns <= self.last_ns or self._future("thrusters", ns, now_ns):
+            return []
+        if len(thrust_n) != N_THRUSTERS or len(alpha_rad) != N_THRUSTERS:
+            self.refuse_invalid("thrusters", f"expected {N_THRUSTERS} thrusts and azimuths, "
+                                f"got {len(thrust_n)} and {len(alpha_rad)}")
+            return []
+        thrust, alpha = tuple(float(x) for x in thrust_n), tuple(float(x) for x in alpha_rad)
+        if not all(math.isfinite(x) for x in thrust + alpha):
+            self.refuse_invalid("thrusters", "non-finite thrust or azimuth")
+            return []
+        self._get(ns).thrusters = (thrust, alpha)
+        return self._flush()
+
     def _complete(self, s: Sample) -> bool:
         return (s.eta is not None and s.target is not None and s.tau is not None
                 and (not self.expect_truth or s.truth is not None)
-                and (not self.expect_reference or s.reference is not None))
+                and (not self.expect_reference or s.reference is not None)
+                and (not self.expect_thrusters or s.thrusters is not None))
 
     def _flush(self):
         """Process complete samples in stamp order; returns the stamps processed."""
@@ -134,11 +175,15 @@ class MetricsJoin:
         return done
 
     def _process(self, ns, s: Sample):
-        t = (ns // 1_000_000_000) + (ns % 1_000_000_000) * 1e-9
+        t = ns_to_s(ns)
         if s.leg != self.leg:
             self.leg = s.leg
             self.leg_switch_ns.append(ns)
-        self.target.update(t, s.eta, s.nu, s.target, s.tau, s.leg)
+        if s.thrusters is not None:     # the per-thruster figures: headline metrics only
+            self.target.update(t, s.eta, s.nu, s.target, s.tau, s.leg, thrust_n=s.thrusters[0],
+                               alpha_rad=s.thrusters[1])
+        else:
+            self.target.update(t, s.eta, s.nu, s.target, s.tau, s.leg)
         if s.truth is not None:
             self.truth.update(t, s.truth[0], s.truth[1], s.target, s.tau, s.leg)
         if s.reference is not None:
@@ -152,8 +197,7 @@ class MetricsJoin:
     def summary(self) -> dict:
         out = {"completed": self.done,
                "t_end_s": self.rows[-1][0] if self.rows else 0.0,
-               "leg_switch_s": [(n // 1_000_000_000) + (n % 1_000_000_000) * 1e-9
-                                for n in self.leg_switch_ns],
+               "leg_switch_s": [ns_to_s(n) for n in self.leg_switch_ns],
                "metrics": self.target.summary()}
         if self.truth.samples:
             out["metrics_truth"] = self.truth.summary()
@@ -161,6 +205,8 @@ class MetricsJoin:
             out["metrics_reference"] = self.reference.summary()
         out["unanswered_samples"] = self.dropped
         out["refused_future_stamps"] = self.refused_future_total
+        if self.expect_thrusters or self.refused_invalid:
+            out["refused_invalid_messages"] = self.refused_invalid_total
         return out
 
     def write(self, run_dir: str | Path, extra: dict | None = None):

@@ -3,11 +3,17 @@
 Subscribes ``state/estimate``, ``guidance/target``, ``control/tau`` and, when enabled,
 ``state/truth`` and ``guidance/reference``; joins them by stamp (csad_metrics.join) and
 publishes ``metrics`` (std_msgs/Float64MultiArray, labels e, iae, iaew, iadc, energy, leg in
-``layout.dim[0].label``). When the test completes (or ``max_time_s`` passes) it writes
+``layout.dim[0].label``). With ``node.thrusters`` (CSAD's six thrusters) it also subscribes the
+allocator's ``thrusters/command`` (sensor_msgs/JointState, stamped with the force it answers),
+joins it by stamp like the rest, and adds the per-thruster thrust and azimuth IADC and shaft
+energy (csad_metrics.core; ours, not the thesis') to the topic (labels
+csad_metrics.core.THRUSTER_LABELS after the six above) and to ``summary.json``
+(``metrics.thrusters``). When the test completes (or ``max_time_s`` passes) it writes
 ``summary.json`` and ``metrics.csv`` into ``run_dir`` and publishes ``metrics/complete``.
 A message stamped further ahead of the node's clock than ``node.max_future_s``
 (csad_common.stamps; in lockstep the clock is the plant's ``/clock``) is refused, counted per
-stream and reported at WARN on ``/diagnostics``.
+stream and reported at WARN on ``/diagnostics``; so is a ``thrusters/command`` that is not six
+finite thrusts and azimuths.
 """
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -28,9 +35,9 @@ from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
 from csad_model.config import param
+from csad_thrusters.msgs import command_from_msg
 
 from .config import MetricsConfig
-from .core import LABELS
 from .join import MetricsJoin
 
 
@@ -41,6 +48,9 @@ class MetricsNodeConfig:
     max_future_s: float = param(DEFAULT_MAX_FUTURE_S, "a message stamped further ahead of the "
                                 "node's clock than this is refused and counted (s)",
                                 lo=0.0, hi=60.0)
+    thrusters: bool = param(False, "also join the allocator's per-thruster command "
+                            "(thrusters/command) and report per-thruster IADC and shaft energy "
+                            "(set when the plant has six thrusters)")
 
 
 class MetricsNode(Node):
@@ -50,7 +60,9 @@ class MetricsNode(Node):
         self.node_params = ConfigParameters(self, MetricsNodeConfig, prefix="node.")
         npc = self.node_params.config
         self.join = MetricsJoin(expect_truth=npc.truth, expect_reference=npc.reference,
-                                max_future_ns=s_to_ns(npc.max_future_s))
+                                expect_thrusters=npc.thrusters,
+                                max_future_ns=s_to_ns(npc.max_future_s),
+                                propeller=self.params.config.propeller)
         self._warned = 0
         self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
         self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
@@ -66,6 +78,9 @@ class MetricsNode(Node):
         if npc.reference:
             required.append(self.create_subscription(MultiDOFJointTrajectory,
                                                      "guidance/reference", self._on_ref, DATA))
+        if npc.thrusters:
+            required.append(self.create_subscription(JointState, "thrusters/command",
+                                                     self._on_thrusters, DATA))
         self.ready = ReadyAnnouncer(self, required)
         self.finished = False
         self.summary = None
@@ -85,8 +100,9 @@ class MetricsNode(Node):
 
     def _publish(self):
         m = Float64MultiArray()
-        m.layout.dim = [MultiArrayDimension(label=",".join(LABELS), size=len(LABELS),
-                                            stride=len(LABELS))]
+        labels = self.join.target.labels()
+        m.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels),
+                                            stride=len(labels))]
         m.data = [float(x) for x in self.join.target.vector(self.join.leg)]
         self.pub.publish(m)
 
@@ -102,13 +118,20 @@ class MetricsNode(Node):
         self.get_logger().info(
             f"test {'complete' if self.join.done else 'stopped (time limit)'}: IAE "
             f"{tot['iae']:.2f}, IAEW {tot['iaew']:.2f}, IADC {tot['iadc']:.2f}")
+        th = self.summary["metrics"].get("thrusters")
+        if th is not None:
+            d = th["total"]
+            self.get_logger().info(
+                f"per thruster: thrust IADC {d['thrust_iadc_n_total']:.2f} N, azimuth IADC "
+                f"{d['azimuth_iadc_rad_total']:.2f} rad, shaft energy "
+                f"{d['shaft_energy_j_total']:.2f} J")
         self.pub_done.publish(Bool(data=True))
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
 
     def _checked(self, processed):
-        n = self.join.refused_future_total
+        n = self.join.refused_future_total + self.join.refused_invalid_total
         if n != self._warned and n in (1, 10, 100, 1000, 10000):
             self.get_logger().warning(f"refused: {self.join.last_refusal} ({n} so far)")
         self._warned = n
@@ -138,6 +161,16 @@ class MetricsNode(Node):
         self._checked(self.join.add_reference(stamp_to_ns(m.header.stamp), eta,
                                               now_ns=self._now()))
 
+    def _on_thrusters(self, m):
+        try:
+            thrust, alpha = command_from_msg(m)
+        except ValueError as exc:
+            self.join.refuse_invalid("thrusters", str(exc))
+            self._checked([])
+            return
+        self._checked(self.join.add_thrusters(stamp_to_ns(m.header.stamp), thrust, alpha,
+                                              now_ns=self._now()))
+
     def _diagnostics(self):
         t = self.join.target.total
         j = self.join
@@ -146,12 +179,23 @@ class MetricsNode(Node):
                 "refused_future": j.refused_future_total, "complete": self.finished}
         for stream, n in sorted(j.refused_future.items()):
             vals[f"refused_future_{stream}"] = n
+        th = j.target.thrusters
+        if th is not None:
+            d = th.as_dict()
+            vals.update({"thrust_iadc_n": d["thrust_iadc_n_total"],
+                         "azimuth_iadc_rad": d["azimuth_iadc_rad_total"],
+                         "shaft_energy_j": d["shaft_energy_j_total"]})
+        if j.expect_thrusters or j.refused_invalid:
+            vals["refused_invalid"] = j.refused_invalid_total
         text = "complete" if self.finished else "recording"
         level = dg.OK
         if j.refused_future_total:
             level = dg.WARN
             text += (f"; {j.refused_future_total} messages stamped ahead of the clock refused: "
                      f"{j.last_refusal}")
+        if j.refused_invalid_total:
+            level = dg.WARN
+            text += f"; {j.refused_invalid_total} invalid messages refused: {j.last_refusal}"
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             "csad/metrics", level, text, vals)))
 

@@ -10,13 +10,15 @@
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from csad_common.bag import BagError
+from csad_common.cli import user_args
+from csad_model.frames import body_to_ned
+from csad_model.timebase import ns_to_s
 
 from .runlog import load_run
 
@@ -29,14 +31,13 @@ def ship_outline(x, y, psi, scale):
     L, B = SHIP_L * scale, SHIP_B * scale
     pts = np.array([[0.5 * L, 0.0], [0.3 * L, 0.5 * B], [-0.5 * L, 0.5 * B],
                     [-0.5 * L, -0.5 * B], [0.3 * L, -0.5 * B], [0.5 * L, 0.0]])
-    c, s = math.cos(psi), math.sin(psi)
-    north = x + c * pts[:, 0] - s * pts[:, 1]
-    east = y + s * pts[:, 0] + c * pts[:, 1]
-    return east, north
+    dn, de = body_to_ned(psi, pts[:, 0], pts[:, 1])       # R(psi) on the outline's points
+    return y + de, x + dn
 
 
 def _t(ns):
-    return ns * 1e-9
+    """Seconds of an array of integer-nanosecond stamps (csad_model.timebase.ns_to_s)."""
+    return np.fromiter((ns_to_s(int(n)) for n in ns), dtype=float, count=len(ns))
 
 
 def _panels(plt, ylabels):
@@ -128,9 +129,7 @@ def plot_runs(runs, out_dir: Path, labels=None):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="plot", description="Plot recorded 4-corner runs.")
     ap.add_argument("runs", nargs="+", help="bags or run directories")
     ap.add_argument("-o", "--out", default=None, help="output directory (default: the first "

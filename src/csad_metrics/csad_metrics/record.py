@@ -23,6 +23,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from std_msgs.msg import String
 
 from csad_common.bag import BagError, BagWriter, qos_dict
+from csad_common.cli import split_ros_args
 from csad_common.msgtypes import message_class
 from csad_common.qos import LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
@@ -145,8 +146,7 @@ class Recorder(Node):
 
 def main(argv=None):
     argv = sys.argv if argv is None else argv
-    ros_args = argv[argv.index("--ros-args"):] if "--ros-args" in argv else []
-    user = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    user, ros_args = split_ros_args(argv[1:])
     ap = argparse.ArgumentParser(prog="record", description="Record every topic to a "
                                  "rosbag2/MCAP bag.")
     ap.add_argument("-o", "--output", default=None,

@@ -14,12 +14,11 @@ import argparse
 import sys
 
 from csad_common.bag import BagError, reindex
+from csad_common.cli import user_args
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="reindex", description=__doc__.split("\n\n")[1])
     ap.add_argument("bag", help="bag directory")
     args = ap.parse_args(argv)

@@ -1,5 +1,7 @@
 """A recorded run read back from its bag: the time series the plots draw and the metrics
-``evaluate`` recomputes (with the same join and core as the live node)."""
+``evaluate`` recomputes (with the same join and core as the live node). Where the bag holds the
+allocator's ``thrusters/command``, the join takes it too (per-thruster figures, as the live node
+with ``node.thrusters``); its series ``thrusters`` holds (thrust 1..6, azimuth 1..6)."""
 from __future__ import annotations
 
 import json
@@ -16,6 +18,7 @@ TOPICS = {
     "estimate": "state/estimate", "truth": "state/truth", "target": "guidance/target",
     "tau": "control/tau", "tau_desired": "control/tau_desired",
     "reference": "guidance/reference", "pose": "qualisys/pose",
+    "thrusters": "thrusters/command",
 }
 
 
@@ -48,14 +51,20 @@ def find_bag(path: Path) -> Path:
     raise BagError(f"{path} is neither a bag nor a run directory with one")
 
 
-def load_run(path, *, namespace: str | None = None) -> RunLog:
+def load_run(path, *, namespace: str | None = None, propeller=None) -> RunLog:
     """Read a bag (or a run directory holding ``bag/`` and ``summary.json``).
 
     The join gets each message's log time (the recorder's clock at receipt) as its clock, so
-    a message stamped ahead of it is refused as the live metrics node refused it."""
+    a message stamped ahead of it is refused as the live metrics node refused it.
+    ``propeller`` (csad_thrusters.config.PropellerConfig) of the shaft power: default the one
+    the run's summary.json names (``metrics.thrusters.propeller``), else the thrusters'
+    defaults (the live node's default)."""
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from csad_thrusters.msgs import command_from_msg
 
     from csad_common.msgs import odom_to_state, pose_to_eta, stamp_to_ns, target_from_msg, \
         wrench_to_tau
@@ -64,6 +73,12 @@ def load_run(path, *, namespace: str | None = None) -> RunLog:
     summary = None
     if path.is_dir() and (path / "summary.json").is_file():
         summary = json.loads((path / "summary.json").read_text())
+    if propeller is None and summary is not None:
+        named = summary.get("metrics", {}).get("thrusters", {}).get("propeller")
+        if named is not None:
+            from csad_model.config import build
+            from csad_thrusters.config import PropellerConfig
+            propeller = build(PropellerConfig, named)
     bag = find_bag(path) if path.is_dir() else path
     reader = BagReader(bag)
     msgs = list(reader.messages())
@@ -84,11 +99,14 @@ def load_run(path, *, namespace: str | None = None) -> RunLog:
     by_topic = {v: k for k, v in topics.items() if v}
     expect_truth = topics["truth"] is not None
     expect_ref = topics["reference"] is not None
-    join = MetricsJoin(expect_truth=expect_truth, expect_reference=expect_ref)
+    expect_thrusters = topics["thrusters"] is not None
+    join = MetricsJoin(expect_truth=expect_truth, expect_reference=expect_ref,
+                       expect_thrusters=expect_thrusters, propeller=propeller)
     acc = {k: ([], []) for k in TOPICS}
     classes = {"estimate": Odometry, "truth": Odometry, "target": MultiDOFJointTrajectory,
                "tau": WrenchStamped, "tau_desired": WrenchStamped,
-               "reference": MultiDOFJointTrajectory, "pose": PoseStamped}
+               "reference": MultiDOFJointTrajectory, "pose": PoseStamped,
+               "thrusters": JointState}
     for m in msgs:
         key = by_topic.get(m.topic)
         if key is None:
@@ -120,6 +138,15 @@ def load_run(path, *, namespace: str | None = None) -> RunLog:
         elif key == "pose":
             acc[key][0].append(ns)
             acc[key][1].append(pose_to_eta(msg.pose))
+        elif key == "thrusters":
+            try:
+                thrust, alpha = command_from_msg(msg)
+            except ValueError as exc:          # refused and counted, as the live node does
+                join.refuse_invalid("thrusters", str(exc))
+                continue
+            acc[key][0].append(ns)
+            acc[key][1].append((*thrust, *alpha))
+            join.add_thrusters(ns, thrust, alpha, now_ns=m.t_ns)
     series = {k: (np.array(t, dtype=np.int64), np.array(v, dtype=float))
               for k, (t, v) in acc.items() if t}
     return RunLog(name=path.name, series=series, join=join, summary=summary, error=reader.error)
