@@ -9,6 +9,8 @@ import yaml
 import csad_model
 from csad_model import ModelError, ModelWarning
 
+pytestmark = pytest.mark.core
+
 SETS = ["lab2", "lab2_table44", "lab1", "towing"]
 
 
@@ -34,6 +36,31 @@ def test_coriolis_skew_symmetric_for_random_nu(name):
         assert np.allclose(C, -C.T, atol=1e-12)
         # a skew C does no work: nu^T C(nu) nu = 0
         assert abs(nu @ C @ nu) < 1e-12
+
+
+@pytest.mark.parametrize("name", SETS + ["lab2_asym"])
+def test_coriolis_is_rigid_body_plus_added_mass_eqs_2_7_to_2_11(name):
+    """C(nu) = C_RB(nu) + C_A(nu) written from the two matrices of the thesis (not the folded
+    c13 = a_v v + a_r r of the model): C_RB[0,2] = -m (x_g r + v), C_RB[1,2] = m u;
+    C_A[0,2] = Y_vd v + Y_rd r, C_A[1,2] = -X_ud u (Y_rd the mean with N_vd where symmetrized)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ModelWarning)
+        model = csad_model.load(name, plant=True)
+    p = model.params
+    y_rd = 0.5 * (p.Y_rd + p.N_vd) if p.symmetrize_added_mass else p.Y_rd
+    rng = np.random.default_rng(11)
+    for u, v, r in rng.normal(scale=[0.3, 0.1, 0.1], size=(200, 3)):
+        c_rb = np.array([[0, 0, -p.m * (p.x_g * r + v)], [0, 0, p.m * u],
+                         [p.m * (p.x_g * r + v), -p.m * u, 0]])
+        c_a = np.array([[0, 0, p.Y_vd * v + y_rd * r], [0, 0, -p.X_ud * u],
+                        [-(p.Y_vd * v + y_rd * r), p.X_ud * u, 0]])
+        assert np.allclose(model.C([u, v, r]), c_rb + c_a, rtol=1e-13, atol=1e-13)
+        c13, c23, *d = model.cd_entries(u, v, r)
+        assert (c13, c23) == (model.C([u, v, r])[0, 2], model.C([u, v, r])[1, 2])
+        D = model.D([u, v, r])
+        assert d == [D[0, 0], D[1, 1], D[1, 2], D[2, 1], D[2, 2]]
+        want = model.C([u, v, r]) @ (u, v, r) + D @ (u, v, r)
+        assert np.allclose(model.coriolis_damping_xyz(u, v, r), want, rtol=1e-13, atol=1e-13)
 
 
 def test_lab2_mass_matrix_by_hand():
@@ -273,6 +300,45 @@ def test_written_out_rk4_equals_the_textbook_stages():
     want = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
     got = csad_model.rk4_step(model, tuple(x), tau, h, (0.9, 1.1, 1.05), (0.1, -0.2, 0.05))
     assert np.allclose(got, want, rtol=1e-14, atol=1e-15)
+
+
+def test_rk4_inlined_rotation_is_frames_body_to_ned():
+    """rk4_step writes R(psi) out (the hot path); the same stages with frames.body_to_ned give
+    the same floats, bit for bit."""
+    from csad_model.frames import body_to_ned
+    model = csad_model.load("lab2")
+    f = model.nu_dot_xyz
+
+    def rk4_with_helper(state, tau, h, unc, w):
+        x, y, p, u, v, r = state
+        h2 = 0.5 * h
+        x1, y1 = body_to_ned(p, u, v)
+        a1, b1, d1 = f(u, v, r, *tau, *unc, *w)
+        p2, u2, v2, r2 = p + h2 * r, u + h2 * a1, v + h2 * b1, r + h2 * d1
+        x2, y2 = body_to_ned(p2, u2, v2)
+        a2, b2, d2 = f(u2, v2, r2, *tau, *unc, *w)
+        p3, u3, v3, r3 = p + h2 * r2, u + h2 * a2, v + h2 * b2, r + h2 * d2
+        x3, y3 = body_to_ned(p3, u3, v3)
+        a3, b3, d3 = f(u3, v3, r3, *tau, *unc, *w)
+        p4, u4, v4, r4 = p + h * r3, u + h * a3, v + h * b3, r + h * d3
+        x4, y4 = body_to_ned(p4, u4, v4)
+        a4, b4, d4 = f(u4, v4, r4, *tau, *unc, *w)
+        h6 = h / 6.0
+        return (x + h6 * (x1 + 2.0 * x2 + 2.0 * x3 + x4),
+                y + h6 * (y1 + 2.0 * y2 + 2.0 * y3 + y4),
+                p + h6 * (r + 2.0 * r2 + 2.0 * r3 + r4),
+                u + h6 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+                v + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4),
+                r + h6 * (d1 + 2.0 * d2 + 2.0 * d3 + d4))
+
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        state = tuple(rng.uniform(-1, 1, 6) * (5, 5, 4, 0.4, 0.15, 0.15))
+        tau = tuple(rng.uniform(-3, 3, 3))
+        unc = tuple(rng.uniform(0.7, 1.3, 3))
+        w = tuple(rng.uniform(-0.5, 0.5, 3))
+        assert csad_model.rk4_step(model, state, tau, 0.01, unc, w) == \
+            rk4_with_helper(state, tau, 0.01, unc, w)
 
 
 def test_model_pickles_for_worker_processes():

@@ -8,12 +8,14 @@ import math
 
 import numpy as np
 
+from .frames import body_to_ned
+
 
 def _deriv(model, x, y, psi, u, v, r, tau, unc, w):
-    c, s = math.cos(psi), math.sin(psi)
+    """(eta_dot, nu_dot) of eqs. (2.1) and (3.1) at one state, floats."""
     a, b, d = model.nu_dot_xyz(u, v, r, tau[0], tau[1], tau[2], unc[0], unc[1], unc[2],
                                w[0], w[1], w[2])
-    return (c * u - s * v, s * u + c * v, r, a, b, d)
+    return (*body_to_ned(psi, u, v), r, a, b, d)
 
 
 def rk4_step(model, state, tau_body, dt_s, unc=(1.0, 1.0, 1.0), w_body=(0.0, 0.0, 0.0)):
@@ -22,6 +24,12 @@ def rk4_step(model, state, tau_body, dt_s, unc=(1.0, 1.0, 1.0), w_body=(0.0, 0.0
     eta_dot = R(psi) nu (2.1), nu_dot of (3.1). ``tau_body`` and ``w_body`` are held constant
     over the step (zero-order hold, as the thrusters hold a command); ``unc`` is
     (delta, sigma, rho) of eq. (3.1). Written out stage by stage: it is the simulators' hot path.
+
+    R(psi) is inlined here (``c * u - s * v, s * u + c * v``) rather than a call to
+    :func:`csad_model.frames.body_to_ned`: four calls fewer per step in the loop that every
+    simulation spends its time in. It is the same expression operation for operation, and
+    ``tests/model/test_model.py::test_rk4_inlined_rotation_is_frames_body_to_ned`` holds the two
+    equal bit for bit.
     """
     f = model.nu_dot_xyz
     cos, sin = math.cos, math.sin

@@ -151,17 +151,19 @@ class VesselModel:
             self.Nur = -y_rd
         else:
             self.Yur = self.Nuv = self.Nur = 0.0
+        self._cd = self._make_cd_xyz()
         self.nu_dot_xyz = self._make_nu_dot_xyz()
 
-    def _make_nu_dot_xyz(self):
-        """Build ``nu_dot_xyz``: eq. (3.1) on floats with every coefficient folded into a local.
+    def _make_cd_xyz(self):
+        """Build ``_cd``: the non-zero entries of C(nu) and D(nu), the one place they are written.
 
-        The hot path of every simulator (four calls per RK4 step). It is the model's only
-        implementation of nu_dot; ``nu_dot`` (arrays) and the matrices ``C``/``D`` are checked
-        against it in the tests.
+        C(nu) = C_RB(nu) + C_A(nu), eqs. (2.7)-(2.11), as c13 = a_v v + a_r r, c23 = a_u u with
+        a_v = Y_vd - m, a_r = Y_rd - m x_g, a_u = m - X_ud; D(nu) = D_L + D_NL(nu) of eqs.
+        (2.12)-(2.22) with the Munk terms as corrected in ERRATA. Coefficients are folded into
+        locals once: ``nu_dot_xyz`` (the hot path), ``C``, ``D``, ``cd_entries`` and
+        ``coriolis_damping_xyz`` all call it.
         """
         p = self.params
-        # C(nu), eqs. (2.7)-(2.11): c13 = a_v v + a_r r, c23 = a_u u
         a_v = p.Y_vd - p.m
         a_r = self._y_rd - p.m * p.x_g
         a_u = p.m - p.X_ud
@@ -170,25 +172,39 @@ class VesselModel:
         Y_r, Y_rr, Y_vr, Y_rrr, Yur = p.Y_r, p.Y_rr, p.Y_vr, p.Y_rrr, self.Yur
         N_v, N_vv, N_rv, N_vvv, Nuv = p.N_v, p.N_vv, p.N_rv, p.N_vvv, self.Nuv
         N_r, N_rr, N_vr, N_rrr, Nur = p.N_r, p.N_rr, p.N_vr, p.N_rrr, self.Nur
+
+        def cd_xyz(u, v, r):
+            """(c13, c23, d11, d22, d23, d32, d33) at nu = (u, v, r), floats."""
+            au = u if u >= 0.0 else -u
+            av = v if v >= 0.0 else -v
+            ar = r if r >= 0.0 else -r
+            return (a_v * v + a_r * r,
+                    a_u * u,
+                    -X_u - X_uu * au - X_uuu * u * u,
+                    -Y_v - Y_vv * av - Y_rv * ar - Y_vvv * v * v,
+                    -Y_r - Y_rr * ar - Y_vr * av - Y_rrr * r * r - Yur * u,
+                    -N_v - N_vv * av - N_rv * ar - N_vvv * v * v - Nuv * u,
+                    -N_r - N_rr * ar - N_vr * av - N_rrr * r * r - Nur * u)
+
+        return cd_xyz
+
+    def _make_nu_dot_xyz(self):
+        """Build ``nu_dot_xyz``: eq. (3.1) on floats, C and D from ``_cd``.
+
+        The hot path of every simulator (four calls per RK4 step). It is the model's only
+        implementation of nu_dot; ``nu_dot`` (arrays) and the matrices ``C``/``D`` are checked
+        against it in the tests.
+        """
+        cd = self._cd
         i11, i22, i23, i32, i33 = self._i11, self._i22, self._i23, self._i32, self._i33
 
         def nu_dot_xyz(u, v, r, tx, ty, tn, delta=1.0, sigma=1.0, rho=1.0,
                        wx=0.0, wy=0.0, wn=0.0):
             """nu_dot of eq. (3.1) on floats: (delta M)^-1 (rho tau + w - delta C nu - sigma D nu).
 
-            D(nu) as eqs. (2.12)-(2.22) with the Munk terms of ERRATA; returns (u_dot, v_dot,
-            r_dot) in m/s^2, m/s^2, rad/s^2.
+            Returns (u_dot, v_dot, r_dot) in m/s^2, m/s^2, rad/s^2.
             """
-            c13 = a_v * v + a_r * r
-            c23 = a_u * u
-            au = u if u >= 0.0 else -u
-            av = v if v >= 0.0 else -v
-            ar = r if r >= 0.0 else -r
-            d11 = -X_u - X_uu * au - X_uuu * u * u
-            d22 = -Y_v - Y_vv * av - Y_rv * ar - Y_vvv * v * v
-            d23 = -Y_r - Y_rr * ar - Y_vr * av - Y_rrr * r * r - Yur * u
-            d32 = -N_v - N_vv * av - N_rv * ar - N_vvv * v * v - Nuv * u
-            d33 = -N_r - N_rr * ar - N_vr * av - N_rrr * r * r - Nur * u
+            c13, c23, d11, d22, d23, d32, d33 = cd(u, v, r)
             fx = rho * tx + wx - delta * (c13 * r) - sigma * (d11 * u)
             fy = rho * ty + wy - delta * (c23 * r) - sigma * (d22 * v + d23 * r)
             fn = rho * tn + wn - delta * (-c13 * u - c23 * v) - sigma * (d32 * v + d33 * r)
@@ -202,26 +218,13 @@ class VesselModel:
     # ---------------------------------------------------------------- matrices (public API)
     def C(self, nu_body: Sequence[float]) -> np.ndarray:
         """C(nu) = C_RB(nu) + C_A(nu), eqs. (2.7)-(2.11). Skew-symmetric."""
-        p = self.params
-        u, v, r = (float(x) for x in nu_body)
-        c13 = -p.m * (p.x_g * r + v) + (p.Y_vd * v + self._y_rd * r)
-        c23 = p.m * u - p.X_ud * u
+        c13, c23 = self._cd(*(float(x) for x in nu_body))[:2]
         return np.array([[0.0, 0.0, c13], [0.0, 0.0, c23], [-c13, -c23, 0.0]])
 
     def D(self, nu_body: Sequence[float]) -> np.ndarray:
         """D(nu) = D_L + D_NL(nu) with Munk terms, eqs. (2.12)-(2.22), as in Appendix A.3."""
-        d11, d22, d23, d32, d33 = self._d_entries(*(float(x) for x in nu_body))
+        d11, d22, d23, d32, d33 = self._cd(*(float(x) for x in nu_body))[2:]
         return np.array([[d11, 0.0, 0.0], [0.0, d22, d23], [0.0, d32, d33]])
-
-    def _d_entries(self, u: float, v: float, r: float):
-        p = self.params
-        au, av, ar = abs(u), abs(v), abs(r)
-        d11 = -p.X_u - p.X_uu * au - p.X_uuu * u * u
-        d22 = -p.Y_v - p.Y_vv * av - p.Y_rv * ar - p.Y_vvv * v * v
-        d23 = -p.Y_r - p.Y_rr * ar - p.Y_vr * av - p.Y_rrr * r * r - self.Yur * u
-        d32 = -p.N_v - p.N_vv * av - p.N_rv * ar - p.N_vvv * v * v - self.Nuv * u
-        d33 = -p.N_r - p.N_rr * ar - p.N_vr * av - p.N_rrr * r * r - self.Nur * u
-        return d11, d22, d23, d32, d33
 
     # ---------------------------------------------------------------- hot path (floats)
     def m_entries(self):
@@ -234,17 +237,11 @@ class VesselModel:
 
         C(nu) = [[0, 0, c13], [0, 0, c23], [-c13, -c23, 0]].
         """
-        p = self.params
-        c13 = -p.m * (p.x_g * r + v) + (p.Y_vd * v + self._y_rd * r)
-        c23 = p.m * u - p.X_ud * u
-        return (c13, c23) + self._d_entries(u, v, r)
+        return self._cd(u, v, r)
 
     def coriolis_damping_xyz(self, u: float, v: float, r: float):
         """C(nu) nu + D(nu) nu as three floats (the known forces of eq. 2.2)."""
-        p = self.params
-        c13 = -p.m * (p.x_g * r + v) + (p.Y_vd * v + self._y_rd * r)
-        c23 = p.m * u - p.X_ud * u
-        d11, d22, d23, d32, d33 = self._d_entries(u, v, r)
+        c13, c23, d11, d22, d23, d32, d33 = self._cd(u, v, r)
         return (c13 * r + d11 * u,
                 c23 * r + d22 * v + d23 * r,
                 -c13 * u - c23 * v + d32 * v + d33 * r)
