@@ -7,7 +7,9 @@ import pytest
 import csad_model
 from csad_model.config import ConfigError, build
 from csad_plant.config import PlantConfig
-from csad_plant.core import Plant, simulate_open_loop
+from csad_plant.core import Draws, Plant, normals, simulate_open_loop, uniforms
+
+pytestmark = pytest.mark.core
 
 
 def plant(**kw):
@@ -318,3 +320,29 @@ def test_profiles_have_the_new_faults_off():
     for name in available():
         f = load_profile(name).plant.mocap.faults
         assert f.heading_rate == f.quat_zero_rate == f.quat_nonunit_rate == 0.0, name
+
+
+@pytest.mark.parametrize("make,method", [(normals, "standard_normal"), (uniforms, "random")])
+def test_block_draws_equal_one_draw_at_a_time(make, method):
+    """Draws (the plant's random streams) refill in blocks; the stream is the Generator's own,
+    across refills (block 7, 30 draws)."""
+    d = make(np.random.default_rng(3), block=7)
+    assert isinstance(d, Draws)
+    got = [d() for _ in range(30)]
+    rng = np.random.default_rng(3)
+    want = [float(getattr(rng, method)()) for _ in range(30)]
+    assert got == want
+
+
+def test_the_disturbance_enters_in_the_body_frame():
+    """A northward NED force on a ship heading east (psi = 90 deg) acts to port: R(psi)^T (F, 0)
+    = (0, -F) in the body frame (eq. 2.3 transposed), so the ship sways to port and drifts
+    north."""
+    p = plant(mocap={"noise_enabled": False}, dynamics={"initial_pose": (0.0, 0.0, 90.0)},
+              disturbance={"constant": (1.0, 0.0, 0.0)})
+    for _ in range(100):
+        p.command((0.0, 0.0, 0.0), p.t)
+        p.advance()
+    u, v, _r = p.nu
+    assert v < 0.0 and abs(v) > 10.0 * abs(u)
+    assert p.eta[0] > 0.0 and abs(p.eta[1]) < 0.1 * p.eta[0]
