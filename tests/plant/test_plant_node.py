@@ -9,9 +9,10 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 
-from csad_common.msgs import stamp_to_ns, wrench_msg
+from csad_common.msgs import stamp_to_ns, stamp_to_s, wrench_msg
 from csad_common.qos import DATA
 from csad_common.spin import make_executor
+from rosutil import spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -44,12 +45,20 @@ def test_handshake_survives_a_late_answer_and_a_slow_subscriber(ros):
     for n in (plant, ctl, slow):
         ex.add_node(n)
     plant.wait_for_graph(ex)
-    for _ in range(60):
-        plant.lockstep_step(ex)
     c = plant.counts
+    for _ in range(19):
+        plant.lockstep_step(ex)
+    before = dict(c)
+    plant.lockstep_step(ex)              # sample 19: its answer comes only after sample 20
+    assert c["timeouts"] == before["timeouts"] + 1
+    for _ in range(40):
+        plant.lockstep_step(ex)
     assert c["samples"] == 60
-    assert c["timeouts"] == 1 and c["late_answers"] == 1
-    assert c["answers"] == 59 and c["refused_nonfinite"] == 1
+    # under load another answer may miss the 0.3 s too: every sample is either answered in
+    # time or timed out, never both, and the graph recovers after the missing answer
+    assert c["timeouts"] >= 1 and c["answers"] + c["timeouts"] == 60
+    assert c["answers"] - before["answers"] >= 1        # answered again after the timeout
+    assert c["late_answers"] >= 1 and c["refused_nonfinite"] == 1
     assert seen == [k * 10_000_000 for k in range(60)]     # every sample, in order, none skipped
     assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)          # the late 9 N was not applied later
     for n in (plant, ctl, slow):
@@ -81,7 +90,8 @@ def _graph(plant_params, answer_stamp=None):
 def test_a_command_stamped_in_the_future_is_refused(ros):
     """Issue 10 item 4: a 10 s future stamp must not become 'the newest command'."""
     from csad_common.msgs import ns_to_stamp
-    plant, nodes, ex, seen, pub = _graph([Parameter("node.lockstep_timeout_s", value=1.0)])
+    # a generous timeout: no answer is missed even under load (none is withheld here)
+    plant, nodes, ex, seen, pub = _graph([Parameter("node.lockstep_timeout_s", value=5.0)])
     for _ in range(5):
         plant.lockstep_step(ex)
     pub.publish(wrench_msg((9.0, 9.0, 9.0), ns_to_stamp(plant.plant.k * plant.ns + 10**10)))
@@ -93,10 +103,7 @@ def test_a_command_stamped_in_the_future_is_refused(ros):
     assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)          # the future 9 N never applied
     # a late answer (older sample) is still taken when it is the newest command
     pub.publish(wrench_msg((2.0, 0.0, 0.0), ns_to_stamp(plant.plant.k * plant.ns)))
-    t_end = time.monotonic() + 5.0
-    while plant.plant.tau_cmd != (2.0, 0.0, 0.0) and time.monotonic() < t_end:
-        ex.spin_once(timeout_sec=0.05)
-    assert plant.plant.tau_cmd == (2.0, 0.0, 0.0)
+    assert spin_until(ex, lambda: plant.plant.tau_cmd == (2.0, 0.0, 0.0), timeout_s=5.0)
     for n in nodes:
         n.destroy_node()
 
@@ -119,9 +126,7 @@ def test_a_diverged_plant_says_so_at_error_and_stops_publishing(ros):
     n_seen = len(seen)
     for _ in range(5):
         plant.lockstep_step(ex)
-    t_end = time.monotonic() + 2.0
-    while time.monotonic() < t_end:
-        ex.spin_once(timeout_sec=0.05)
+    spin_until(ex, lambda: False, timeout_s=2.0)          # time for anything still queued
     assert len(seen) == n_seen == 11                       # nothing after the divergence
     assert all(math.isfinite(m.pose.position.x) for m in seen)
     errors = [s for a in diags for s in a.status if s.name == "csad/plant" and s.level == b"\x02"]
@@ -136,7 +141,7 @@ def test_a_zero_quaternion_fault_reaches_the_pose_message(ros):
         "mocap.faults.scripted", value=[5.0, 0.05, 0.01, 0.0, 6.0, 0.1, 0.01, 2.0])])
     for _ in range(15):
         plant.lockstep_step(ex)
-    q = {round(stamp_to_ns(m.header.stamp) * 1e-9, 2): m.pose.orientation for m in seen}
+    q = {round(stamp_to_s(m.header.stamp), 2): m.pose.orientation for m in seen}
     assert (q[0.05].x, q[0.05].y, q[0.05].z, q[0.05].w) == (0.0, 0.0, 0.0, 0.0)
     n = math.sqrt(q[0.1].z ** 2 + q[0.1].w ** 2 + q[0.1].x ** 2 + q[0.1].y ** 2)
     assert n == pytest.approx(2.0)

@@ -1,22 +1,15 @@
 """Real-time inputs of the controller and the plant accept best-effort publishers (issue 11's
 QoS review): a driver or bridge publishing with the sensor-data profile (best effort) cannot
 connect to a reliable subscription. In lockstep the subscriptions stay deep and reliable."""
-import time
-
+import pytest
 from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 
 from csad_common.msgs import ns_to_stamp, odom_msg, target_msg, wrench_msg
+from rosutil import spin_until
+
+pytestmark = pytest.mark.ros
 
 ZERO = (0.0, 0.0, 0.0)
-
-
-def _spin_until(ex, cond, timeout_s=10.0):
-    t_end = time.monotonic() + timeout_s
-    while time.monotonic() < t_end:
-        if cond():
-            return True
-        ex.spin_once(timeout_sec=0.02)
-    return cond()
 
 
 def _executor(*nodes):
@@ -46,15 +39,15 @@ def test_best_effort_estimates_and_targets_drive_the_realtime_controller(ros):
     ex = _executor(ctl, drv)
     try:
         assert ctl.sub_est.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-        assert _spin_until(ex, lambda: pub_est.get_subscription_count() > 0
+        assert spin_until(ex, lambda: pub_est.get_subscription_count() > 0
                            and pub_tgt.get_subscription_count() > 0)
         for k in range(20):
             stamp = ns_to_stamp(drv.get_clock().now().nanoseconds)
             pub_tgt.publish(target_msg((0.5, 0.0, 0.0), ZERO, ZERO, stamp))
             pub_est.publish(odom_msg(ZERO, ZERO, stamp))
-            _spin_until(ex, lambda: False, timeout_s=0.01)
-        assert _spin_until(ex, lambda: ctl.counts["answers"] >= 10)
-        assert _spin_until(ex, lambda: any(m.wrench.force.x > 0.0 for m in got))
+            spin_until(ex, lambda: False, timeout_s=0.01)
+        assert spin_until(ex, lambda: ctl.counts["answers"] >= 10)
+        assert spin_until(ex, lambda: any(m.wrench.force.x > 0.0 for m in got))
     finally:
         ex.shutdown()
         ctl.destroy_node()
@@ -84,11 +77,11 @@ def test_a_best_effort_force_reaches_the_realtime_plant(ros):
     ex = _executor(plant, drv)
     try:
         assert plant.sub_tau.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
-        assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
         for _ in range(10):
             pub.publish(wrench_msg((1.0, 0.0, 0.0), drv.get_clock().now().to_msg()))
-            _spin_until(ex, lambda: False, timeout_s=0.02)
-        assert _spin_until(ex, lambda: plant.counts["answers"] >= 5)
+            spin_until(ex, lambda: False, timeout_s=0.02)
+        assert spin_until(ex, lambda: plant.counts["answers"] >= 5)
     finally:
         ex.shutdown()
         plant.destroy_node()
