@@ -10,6 +10,8 @@ import pytest
 import yaml
 from study_helpers import by_key, complete_rows, small_study, study_cmd, wait_for
 
+pytestmark = pytest.mark.system
+
 N_RUNS = 4 * 4 + 4          # 4 L2 values x 4 seeds, and the reference (the profile's L2) x 4
 
 

@@ -12,6 +12,8 @@ from csad_bringup import profiles, study_pareto, study_spec, study_table
 from csad_bringup.study_run import code_version, resolve, resolved_dict, run_key
 from csad_model.config import ConfigError
 
+pytestmark = pytest.mark.core
+
 DECLARED = study_spec.declared_parameters()
 
 
@@ -75,7 +77,7 @@ def test_values_are_checked_against_the_parameters_ranges_and_choices():
 
 def test_shipped_study_files_load():
     for name in study_spec.available():
-        if name not in ("thesis", "l2"):
+        if name not in study_spec.BUILTIN:
             spec = study_spec.load(study_spec.study_path(name))
             assert study_spec.expand(spec)
 

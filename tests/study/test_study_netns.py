@@ -8,9 +8,9 @@ import subprocess
 import pytest
 from study_helpers import ROOT, Cluster, by_key, small_study, study_cmd
 
-pytestmark = pytest.mark.skipif(
+pytestmark = [pytest.mark.system, pytest.mark.skipif(
     os.geteuid() != 0 or shutil.which("ip") is None,
-    reason="network namespaces need root and iproute2 (scripts/netns.sh)")
+    reason="network namespaces need root and iproute2 (scripts/netns.sh)")]
 
 
 def netns(*args):

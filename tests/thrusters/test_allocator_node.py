@@ -2,10 +2,10 @@
 topic names, tau_attained, parameters at run time, failures from a parameter and from the
 plant's /diagnostics, the stamp policy, /diagnostics."""
 import math
-import time
 
 import numpy as np
 import pytest
+from rosutil import spin_until as _spin
 
 RUNG = np.random.default_rng(5)
 
@@ -44,10 +44,7 @@ def test_allocator_node_end_to_end(ros):
         ex.add_node(n)
 
     def spin_until(cond, timeout=10.0):
-        t_end = time.monotonic() + timeout
-        while not cond() and time.monotonic() < t_end:
-            ex.spin_once(timeout_sec=0.02)
-        return cond()
+        return _spin(ex, cond, timeout)
 
     assert spin_until(lambda: pub_tau.get_subscription_count() > 0 and
                       all(len(io.get_publishers_info_by_topic(f"/csad/thruster/{n}/command"))
@@ -143,6 +140,7 @@ def test_allocator_node_end_to_end(ros):
         n.destroy_node()
 
 
+@pytest.mark.core
 def test_parse_failed_lists():
     from csad_thrusters.node import parse_failed
     assert parse_failed("[2, 5]") == (2, 5)
@@ -151,6 +149,7 @@ def test_parse_failed_lists():
     assert parse_failed("[0, 7, 3]") == (3,)
 
 
+@pytest.mark.ros
 def test_thruster_command_message_round_trip_and_refusals():
     from csad_common.msgs import s_to_stamp
     from csad_thrusters.msgs import command_from_msg, command_msg, state_msg

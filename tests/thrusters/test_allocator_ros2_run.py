@@ -5,9 +5,11 @@ import subprocess
 import time
 
 import pytest
+from rosutil import spin_until as _spin
+
+pytestmark = pytest.mark.system
 
 
-@pytest.mark.ros
 def test_ros2_run_allocator_with_lab_remap(ros):
     import rclpy
     from geometry_msgs.msg import Wrench, WrenchStamped
@@ -36,10 +38,7 @@ def test_ros2_run_allocator_with_lab_remap(ros):
         ex.add_node(io)
 
         def spin_until(cond, timeout=30.0):
-            t_end = time.monotonic() + timeout
-            while not cond() and time.monotonic() < t_end:
-                ex.spin_once(timeout_sec=0.05)
-            return cond()
+            return _spin(ex, cond, timeout, step_s=0.05)
 
         assert spin_until(lambda: pub.get_subscription_count() > 0 and all(
             io.count_publishers(t) > 0 for t in topics.values())), "allocator did not come up"

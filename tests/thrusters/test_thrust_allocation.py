@@ -14,6 +14,8 @@ from csad_thrusters.allocation import (Allocator, abs_sector_deg, b_matrix, forb
 from csad_thrusters.config import (LX_M, LY_M, AllocatorConfig, LossConfig,
                                    ThrusterSetConfig)
 
+pytestmark = pytest.mark.core
+
 R2 = math.sqrt(0.5)
 RNG = np.random.default_rng(17)
 

@@ -1,6 +1,7 @@
 """Thruster dynamics: thrust from speed, rate limits on random commands, losses, failures,
 tau = B(alpha) f, and the measured top speeds of Section 4.3.2 through allocation and
 thrusters."""
+import itertools
 import math
 from dataclasses import replace
 
@@ -15,6 +16,8 @@ from csad_thrusters.config import (LX_M, LY_M, FailureConfig, LossConfig, Propel
 from csad_thrusters.dynamics import (ThrusterModel, command_from_wrench,
                                     failed_for_allocation, status_values)
 from csad_thrusters.topspeed import MEASURED, top_speed
+
+pytestmark = pytest.mark.core
 
 RNG = np.random.default_rng(23)
 DT = 0.01
@@ -261,3 +264,54 @@ def test_failures_reported_for_the_allocator():
     assert failed_for_allocation(out.active) == (2, 6)
     st = dg.status("csad/thrusters", dg.WARN, "failures", status_values(out))
     assert parse_failed(dg.values_of(st)["failed"]) == (2, 6)
+
+
+def _lp_max_pure_force(dof, f_lo=-0.8, f_hi=1.5):
+    """The largest pure force in ``dof`` at the fixed angles, as a linear program solved by
+    enumerating its vertices (no solver, independent of allocation.py's QP): maximise tau[dof]
+    subject to the other two components of B f equal to 0 and f_lo <= f <= f_hi. A vertex has
+    at least 4 of the 6 thrusts at a bound; the other two solve the two equalities."""
+    d = np.asarray(ThrusterSetConfig().geometry.delta_rad)
+    lx, ly = np.asarray(LX_M), np.asarray(LY_M)
+    B = np.vstack([np.cos(d), np.sin(d), lx * np.sin(d) - ly * np.cos(d)])   # eq. (1), by hand
+    rest = [i for i in range(3) if i != dof]
+    best = -np.inf
+    for free in itertools.combinations(range(6), 2):
+        fixed = [i for i in range(6) if i not in free]
+        for bounds in itertools.product((f_lo, f_hi), repeat=4):
+            f = np.zeros(6)
+            f[fixed] = bounds
+            A = B[np.ix_(rest, free)]
+            if abs(np.linalg.det(A)) < 1e-12:
+                continue
+            f[list(free)] = np.linalg.solve(A, -B[np.ix_(rest, fixed)] @ f[fixed])
+            if np.all(f >= f_lo - 1e-9) and np.all(f <= f_hi + 1e-9):
+                best = max(best, float(B[dof] @ f))
+    return best
+
+
+@pytest.mark.parametrize("dof", [0, 1, 2])
+def test_top_speed_forces_from_the_linear_program_and_the_measured_speeds(dof):
+    """The expected thrusts, derived without the code under test: the linear program of the
+    issue (vertex enumeration: X 5.55 N, Y 3.25 N, N 2.68 N m at the printed limits), the
+    allocator's largest pure force equal to it, and the loss factor times it close to the force
+    the vessel model's damping needs at the measured top speed (D(nu) nu at Section 4.3.2's
+    0.4142 m/s, 0.109 m/s, 6.327 deg/s: 3.436 N, 1.979 N, 1.728 N m). One factor for three
+    forces: within 3.5 % in force (X +1.0 %, Y +2.6 %, N -3.1 %); in speed the errors are about
+    half of that (the damping grows faster than linearly), the 2 % of the test above."""
+    import csad_model
+    from csad_thrusters.allocation import max_force
+    from csad_thrusters.config import AllocatorConfig
+    lp = _lp_max_pure_force(dof)
+    assert lp == pytest.approx((5.55, 3.25, 2.68)[dof], abs=0.01)
+    ideal = replace(ThrusterSetConfig(), loss=replace(LossConfig(), forward_factor=1.0,
+                                                      reverse_factor=1.0))
+    qp = max_force(AllocatorConfig(thrusters=ideal), dof)
+    assert qp[dof] == pytest.approx(lp, rel=2e-3)
+    assert max(abs(qp[i]) for i in range(3) if i != dof) < 1e-2 * lp
+    nu = np.zeros(3)
+    nu[dof] = MEASURED[dof]
+    needed = float((csad_model.load("lab2").D(nu) @ nu)[dof])
+    assert needed == pytest.approx((3.436, 1.979, 1.728)[dof], abs=1e-3)
+    loss = ThrusterSetConfig().loss.forward_factor
+    assert loss * lp == pytest.approx(needed, rel=0.035)

@@ -4,6 +4,8 @@ import math
 import numpy as np
 import pytest
 
+pytestmark = pytest.mark.ros
+
 
 def _write(bag, topic, msgs):
     from rclpy.serialization import serialize_message

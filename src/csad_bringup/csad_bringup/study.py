@@ -1,6 +1,6 @@
 """``ros2 run csad_bringup study --study NAME|FILE [--scheduler tcp://HOST:PORT] [--jobs N]
-[--out DIR] [--batch B] [--seeds N|a,b,c] [--max-time S] [--only TEXT] [--serial]``: a study
-on dask.distributed.
+[--out DIR] [--batch B] [--seeds N|a,b,c] [--max-time S] [--only TEXT] [--profile P]
+[--serial]``: a study on dask.distributed.
 
 Runs every configuration of a study file (``config/studies/NAME.yaml``; ``thesis`` is the
 thesis campaign of ``campaign.py``, ``l2`` its Table 4.5) with the offline twin, on a
@@ -11,6 +11,10 @@ configuration and the code version): the same command again recomputes nothing a
 At the end: ``pareto.png`` (IAE, IAEW, IADC; the thesis' choice marked), ``sensitivity_*.png``
 (one per axis), ``best_profile.yaml`` (for ``scripts/run_4corner.sh --profile``), ``study.md``
 and ``study.json``; ``--confirm-dds`` re-runs the best configuration through the DDS graph.
+
+``--study thruster-failure`` (``study_failure.py``): each of CSAD's six thrusters lost mid-leg,
+per law, and the baseline; ``thruster_failure.md`` (excursion, recovery, completion, IAE,
+energy per law and thruster) and ``thruster_failure_paths.png`` instead of the Pareto report.
 """
 from __future__ import annotations
 
@@ -22,6 +26,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from csad_common.cli import user_args
 from csad_model.config import ConfigError
 
 from . import study_pareto, study_spec
@@ -30,14 +35,24 @@ from .study_run import code_version, execute, resolve, run_key
 from .study_table import ResultTable, columns, read_rows
 
 
-def load_study(name: str, *, seeds=None, max_time_s=None, only=None) -> study_spec.StudySpec:
-    """A study by name (``thesis``, a file in config/studies) or path, with the command's
-    overrides of its seeds, run length and cases."""
-    if name in ("thesis", "l2"):
+def load_study(name: str, *, seeds=None, max_time_s=None, only=None,
+               profile=None) -> study_spec.StudySpec:
+    """A study by name (``thesis``, ``l2``, ``thruster-failure``, a file in config/studies) or
+    path, with the command's overrides of its seeds, run length, cases and base profile
+    (``profile``: every case runs on it)."""
+    if name == "thruster-failure":
+        from .study_failure import failure_spec
+        spec = failure_spec(profile or "lab2")
+        profile = None
+    elif name in ("thesis", "l2"):
         from .study_thesis import l2_spec, thesis_spec
         spec = thesis_spec() if name == "thesis" else l2_spec()
     else:
         spec = study_spec.load(study_spec.study_path(name))
+    if profile is not None:
+        profile_path(profile)                    # refused with the names known if unknown
+        spec = replace(spec, profile=profile,
+                       cases=tuple(replace(c, profile=profile) for c in spec.cases))
     if seeds is not None:
         spec = replace(spec, seeds=tuple(seeds))
     if max_time_s is not None:
@@ -59,6 +74,7 @@ class Plan:
     def __init__(self, spec: study_spec.StudySpec):
         self.spec = spec
         self.code = code_version()
+        self.log_options = spec.log_options()
         self.runs = study_spec.expand(spec)
         # the resolved profiles are not kept (a million runs' worth would not fit in memory):
         # item() resolves a run again when it is sent
@@ -69,7 +85,7 @@ class Plan:
             except ConfigError as exc:
                 where = f"case {run.case}, " if run.case else ""
                 raise ConfigError(f"study {spec.name}: {where}point {run.point}: {exc}") from None
-            self.keys.append(run_key(prof, spec.max_time_s, self.code))
+            self.keys.append(run_key(prof, spec.max_time_s, self.code, self.log_options))
         self.first = {}                                  # key -> index of its first run
         for i, k in enumerate(self.keys):
             self.first.setdefault(k, i)
@@ -140,6 +156,13 @@ def compute(plan: Plan, table: ResultTable, todo: list, *, scheduler=None, jobs=
     metrics = list(plan.spec.metrics)
 
     def take(rows):
+        for r in rows:
+            path = r.pop("path", None)
+            if path is not None:
+                # beside the table, before its row: a row in the table has its path
+                import numpy as np
+                (table.path.parent / "paths").mkdir(exist_ok=True)
+                np.save(table.path.parent / "paths" / f"{r['key']}.npy", path)
         rows = [plan.describe(r) for r in rows]
         new = table.append_many(rows)
         stats["computed"] += new
@@ -149,7 +172,7 @@ def compute(plan: Plan, table: ResultTable, todo: list, *, scheduler=None, jobs=
 
     if serial:
         for group in _batches(todo, batch):
-            take(execute([plan.item(k) for k in group], metrics, plan.code))
+            take(execute([plan.item(k) for k in group], metrics, plan.code, plan.log_options))
         return stats
     from distributed import as_completed
     client, cluster = make_client(scheduler, jobs)
@@ -168,7 +191,8 @@ def compute(plan: Plan, table: ResultTable, todo: list, *, scheduler=None, jobs=
             if group is None:
                 return False
             fut = client.submit(execute, [plan.item(k) for k in group], metrics, plan.code,
-                                key=f"study-{group[0]}-{len(group)}", pure=False, retries=1)
+                                plan.log_options, key=f"study-{group[0]}-{len(group)}",
+                                pure=False, retries=1)
             futures[fut] = group
             done.add(fut)
             return True
@@ -202,6 +226,9 @@ def compute(plan: Plan, table: ResultTable, todo: list, *, scheduler=None, jobs=
 def finish(plan: Plan, table_path: Path, out: Path, *, plots=True) -> dict:
     spec = plan.spec
     rows = {r["key"]: r for r in read_rows(table_path)}
+    if spec.report == "failure":
+        from .study_failure import finish as failure_finish
+        return failure_finish(plan, rows, out, plots=plots)
     configs = study_pareto.group(plan.runs, plan.keys, rows)
     res = study_pareto.analyse(configs, mark_label=spec.mark, weights=spec.best_weights)
     lines = [f"# study {spec.name}", "", spec.description, "",
@@ -355,9 +382,7 @@ def _seeds(text):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="study", description=__doc__.split("\n\n")[1])
     ap.add_argument("--study", required=True, help="thesis, a name in config/studies, or a file")
     ap.add_argument("--scheduler", default=None, help="tcp://HOST:PORT of a running scheduler")
@@ -367,6 +392,8 @@ def main(argv=None):
     ap.add_argument("--seeds", default=None, help="N (1..N) or a,b,c: instead of the study's")
     ap.add_argument("--max-time", type=float, default=None, help="run length cap (s)")
     ap.add_argument("--only", default=None, help="only the cases whose label contains this")
+    ap.add_argument("--profile", default=None, help="run every case on this profile (a name "
+                    "or a .yaml file; thruster-failure: default lab2)")
     ap.add_argument("--serial", action="store_true", help="in this process, no dask")
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
@@ -377,7 +404,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     try:
         spec = load_study(args.study, seeds=_seeds(args.seeds), max_time_s=args.max_time,
-                          only=args.only)
+                          only=args.only, profile=args.profile)
         if args.batch < 1:
             raise ConfigError(f"--batch: expected >= 1, got {args.batch}")
         out = Path(args.out or f"runs/study_{spec.name}")
@@ -397,6 +424,10 @@ def main(argv=None):
             print(f"study: the DDS run does not confirm the twin: {summary['dds']}",
                   file=sys.stderr)
             return 1
+    if spec.report == "failure":
+        print(f"written: {out}/results.csv, thruster_failure.md, study.md, study.json, paths/"
+              + ("" if args.no_plots else ", thruster_failure_paths.png"))
+        return 0 if summary["complete"] else 1
     print(f"written: {out}/results.csv, study.md, study.json"
           + ("" if args.no_plots else ", pareto.png" if not spec.axes else
              ", pareto.png, sensitivity_*.png")

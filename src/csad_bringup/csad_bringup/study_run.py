@@ -22,11 +22,11 @@ from pathlib import Path
 from csad_model.config import ConfigError, as_dict, build
 
 from .profiles import Profile, load_profile
-from .study_spec import BASE_METRICS, RunSpec, node_names
+from .study_spec import BASE_METRICS, LOG_METRICS, RunSpec, node_names
 
 _PACKAGES = ("csad_model", "csad_plant", "csad_estimator", "csad_control", "csad_guidance",
-             "csad_metrics")
-_BRINGUP = ("twin.py", "profiles.py")
+             "csad_metrics", "csad_thrusters", "csad_common")
+_BRINGUP = ("twin.py", "profiles.py", "study_failure.py")
 _CODE_VERSION = None
 
 
@@ -107,19 +107,30 @@ def resolved_dict(prof: Profile) -> dict:
     return {node: as_dict(getattr(prof, node)) for node in node_names()}
 
 
-def run_key(prof: Profile, max_time_s: float, code: str) -> str:
+def run_key(prof: Profile, max_time_s: float, code: str, log_options: dict | None = None) -> str:
+    """The run's key; ``log_options`` (the log metrics' window, the path) are part of it when
+    given (the keys of a study without them are unchanged)."""
     doc = {"config": resolved_dict(prof), "max_time_s": float(max_time_s), "code": code}
+    if log_options:
+        doc["log"] = dict(log_options)
     blob = json.dumps(doc, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def outcome(r, metrics) -> dict:
-    """The kept metrics of a twin RunResult."""
+def outcome(r, metrics, log_options: dict | None = None) -> dict:
+    """The kept metrics of a twin RunResult (the log metrics from its log, counted from
+    ``log_options["after_s"]``: :func:`csad_bringup.study_failure.log_outcome`)."""
     parts = {"": r.metrics["total"], "_truth": r.metrics_truth["total"],
              "_ref": r.metrics_reference["total"] if r.metrics_reference else None}
     out = {}
+    logged = {}
+    if any(m in LOG_METRICS for m in metrics):
+        from .study_failure import log_outcome
+        logged = log_outcome(r.log, float((log_options or {}).get("after_s", 0.0)))
     for m in metrics:
-        if m == "completed":
+        if m in LOG_METRICS:
+            out[m] = logged[m]
+        elif m == "completed":
             out[m] = bool(r.completed)
         elif m == "sim_time_s":
             out[m] = float(r.sim_time_s)
@@ -141,10 +152,12 @@ def worker_name() -> str:
         return f"local:{socket.gethostname()}:{os.getpid()}"
 
 
-def execute(items, metrics, code: str) -> list[dict]:
+def execute(items, metrics, code: str, log_options: dict | None = None) -> list[dict]:
     """Run ``items`` = [(key, Profile, max_time_s), ...] with the twin, one after the other.
 
     A run that raises gives a row with status ``error`` and its traceback; the others go on.
+    With ``log_options`` the twin keeps its log for the log metrics, and with ``paths`` a row
+    carries ``path`` (study_failure.path_of: t, x, y), which the client stores beside the table.
     """
     from .twin import run as twin_run
     here = code_version()
@@ -157,12 +170,15 @@ def execute(items, metrics, code: str) -> list[dict]:
         t0 = time.perf_counter()
         row = {"key": key, "worker": worker}
         try:
-            r = twin_run(prof, max_time_s=max_time_s, log=False)
-            vals = outcome(r, metrics)
+            r = twin_run(prof, max_time_s=max_time_s, log=log_options is not None)
+            vals = outcome(r, metrics, log_options)
             bad = [m for m, v in vals.items() if isinstance(v, float) and not math.isfinite(v)]
             if bad:
                 raise FloatingPointError(f"non-finite metric(s) {', '.join(bad)}")
             row.update(status="ok", error="", **vals)
+            if log_options and log_options.get("paths"):
+                from .study_failure import path_of
+                row["path"] = path_of(r.log)
         except Exception:  # noqa: BLE001 - recorded with its traceback, the study goes on
             row.update(status="error", error=traceback.format_exc(limit=8))
         row["wall_s"] = time.perf_counter() - t0

@@ -45,10 +45,12 @@ from csad_model.config import ConfigError, check_value, flat_specs
 SAMPLINGS = ("grid", "list", "random", "lhs")
 BASE_METRICS = ("iae", "iaew", "iadc", "energy", "e_max", "time_s")
 EXTRA_METRICS = ("completed", "sim_time_s")
+#: computed from the run's log (study_failure.log_outcome), counted from the study's after_s
+LOG_METRICS = ("excursion_m", "excursion_deg", "recovery_s")
 DEFAULT_METRICS = ("iae", "iaew", "iadc", "energy", "completed", "sim_time_s")
 TOP_KEYS = {"name", "description", "profile", "fixed", "axes", "sampling", "samples",
             "sampling_seed", "seeds", "max_time_s", "metrics", "reference", "cases", "best",
-            "mark"}
+            "mark", "after_s"}
 
 
 def metric_names() -> list[str]:
@@ -56,7 +58,7 @@ def metric_names() -> list[str]:
     ``_ref`` (against the governed reference; empty without a governor), and the run's own."""
     out = list(BASE_METRICS)
     out += [f"{m}_truth" for m in BASE_METRICS] + [f"{m}_ref" for m in BASE_METRICS]
-    return out + list(EXTRA_METRICS)
+    return out + list(EXTRA_METRICS) + list(LOG_METRICS)
 
 
 @functools.lru_cache(maxsize=1)
@@ -168,6 +170,15 @@ class StudySpec:
     description: str = ""
     best_weights: dict = field(default_factory=lambda: {"iae": 1.0, "iaew": 1.0, "iadc": 1.0})
     mark: str = "thesis"               # the case marked as the thesis' choice on the figures
+    after_s: float = 0.0               # the log metrics (LOG_METRICS) count from this time (s)
+    paths: bool = False                # keep every run's true path (DIR/paths/KEY.npy)
+    report: str = "pareto"             # pareto (study.md, Pareto front) | failure
+
+    def log_options(self) -> dict | None:
+        """What a worker needs beyond the metrics' names (None: the twin's log is not kept)."""
+        if not (self.paths or any(m in LOG_METRICS for m in self.metrics)):
+            return None
+        return {"after_s": float(self.after_s), "paths": bool(self.paths)}
 
     def points(self) -> list[dict]:
         """The axis points ``[{dotted name: value}, ...]`` in a fixed order."""
@@ -332,9 +343,15 @@ def parse(doc: dict, *, name: str = "study", declared: dict | None = None) -> St
         fixed=_fixed(doc.get("fixed"), "fixed", declared), reference=bool(doc.get("reference")),
         cases=tuple(cases), description=str(doc.get("description", "")),
         best_weights={k: float(v) for k, v in weights.items()},
-        mark=str(doc.get("mark", "thesis")))
+        mark=str(doc.get("mark", "thesis")), after_s=_after(doc.get("after_s", 0.0)))
     spec.points()                      # sampling errors now, not at run time
     return spec
+
+
+def _after(v) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or v < 0:
+        raise ConfigError(f"after_s: expected a time >= 0 (s), got {v!r}")
+    return float(v)
 
 
 def load(path: str | Path, **kw) -> StudySpec:
@@ -351,6 +368,10 @@ def load(path: str | Path, **kw) -> StudySpec:
         raise ConfigError(f"study {path.name}: {exc}") from None
 
 
+#: the studies built in Python (study_thesis.py, study_failure.py), not files
+BUILTIN = ("thesis", "l2", "thruster-failure")
+
+
 def study_dirs() -> list[Path]:
     import os
     dirs = []
@@ -365,7 +386,7 @@ def study_dirs() -> list[Path]:
 
 
 def available() -> list[str]:
-    names = {"thesis", "l2"}
+    names = set(BUILTIN)
     for d in study_dirs():
         names.update(p.stem for p in d.glob("*.yaml"))
     return sorted(names)
