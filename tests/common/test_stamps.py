@@ -1,7 +1,11 @@
 """The stamp policy (csad_common.stamps) without ROS."""
 import math
 
+import pytest
+
 from csad_common.stamps import FUTURE, OLD, age_s, check_stamp, s_to_ns
+
+pytestmark = pytest.mark.core
 
 S = 1_000_000_000
 

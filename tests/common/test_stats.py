@@ -1,7 +1,11 @@
 """csad_common.stats: the rolling timing statistics the plant reports in real-time mode."""
 import math
 
+import pytest
+
 from csad_common.stats import RollingStats
+
+pytestmark = pytest.mark.core
 
 
 def test_percentiles_nearest_rank_and_window():

@@ -49,4 +49,4 @@ def age_s(now_ns: int, stamp_ns: int, *, max_future_ns: int = 0) -> float:
     d = now_ns - stamp_ns
     if d < -max_future_ns:
         return math.inf
-    return max(d, 0) * 1e-9
+    return ns_to_s(max(d, 0))

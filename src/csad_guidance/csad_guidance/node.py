@@ -26,7 +26,7 @@ from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
-from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, ns_to_s, s_to_ns
 from csad_model.config import param
 
 from .core import Guidance, GuidanceConfig
@@ -90,10 +90,10 @@ class GuidanceNode(Node):
             return
         stamp_ns = stamp_to_ns(msg.header.stamp)
         now_ns = self.get_clock().now().nanoseconds
-        if check_stamp(stamp_ns, now_ns, max_future_ns=int(
-                self.node_params.config.max_future_s * 1e9)) == FUTURE:
+        max_future_ns = s_to_ns(self.node_params.config.max_future_s)
+        if check_stamp(stamp_ns, now_ns, max_future_ns=max_future_ns) == FUTURE:
             self.refused_future += 1
-            self.last_refusal = (f"estimate stamped {(stamp_ns - now_ns) * 1e-9:.3f} s ahead "
+            self.last_refusal = (f"estimate stamped {ns_to_s(stamp_ns - now_ns):.3f} s ahead "
                                  "of the clock")
             if self.refused_future in (1, 10, 100, 1000):
                 self.get_logger().warning(f"refused: {self.last_refusal} "
