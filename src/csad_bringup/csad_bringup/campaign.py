@@ -29,12 +29,26 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
+
+from csad_common.cli import user_args
 
 PI = math.pi
 
-# (table, label, profile, law, handling, controller overrides, thesis IAE, IAEW, IADC)
-CASES = [
+
+class Case(NamedTuple):
+    """One case of the campaign: a row of one of the thesis' tables."""
+
+    table: str                 # "3.3", "4.2", "4.5", "4.7"
+    label: str                 # the row's name in the table
+    profile: str               # the profile it runs on
+    law: str                   # controller.law
+    handling: str              # controller.handling
+    controller: dict           # further controller overrides (dotted below controller.)
+    thesis: tuple              # the thesis' (IAE, IAEW, IADC) of the row
+
+
+_CASES = [
     ("3.3", "NP-NV", "thesis_sim", "npnv", "none", {}, (101, 1149, 43)),
     ("3.3", "L1 unconstr.", "thesis_sim", "l1", "none", {}, (85, 1352, 62)),
     ("3.3", "L1 MRS", "thesis_sim", "l1", "mrs", {}, (86, 1442, 41)),
@@ -55,6 +69,7 @@ CASES = [
     ("4.7", "L1 MRS high", "lab2", "l1", "mrs", {"mrs.sat_m": [5.0, 5.0, 3.0]}, (78, 729, 115)),
     ("4.7", "L1 CG", "lab2", "l1", "cg", {}, (23, 64, 153)),
 ]
+CASES = [Case(*c) for c in _CASES]
 
 TABLES = ("3.3", "4.2", "4.5", "4.7")
 TITLES = {"3.3": "Table 3.3: simulation (thesis_sim)",
@@ -66,9 +81,9 @@ TITLES = {"3.3": "Table 3.3: simulation (thesis_sim)",
 def _one(args):
     idx, seed, max_time = args
     from .twin import run
-    table, label, profile, law, handling, ctl, _ = CASES[idx]
-    r = run(profile, law=law, handling=handling, seed=seed, max_time_s=max_time, log=False,
-            overrides={"controller": dict(ctl)} if ctl else None)
+    c = CASES[idx]
+    r = run(c.profile, law=c.law, handling=c.handling, seed=seed, max_time_s=max_time,
+            log=False, overrides={"controller": dict(c.controller)} if c.controller else None)
     t = r.metrics["total"]
     ref = r.metrics_reference["total"] if r.metrics_reference else None
     return {"idx": idx, "seed": seed, "completed": r.completed, "time_s": r.sim_time_s,
@@ -85,7 +100,7 @@ def means(results) -> dict:
     """{table: {label: {metric: mean over seeds}}} of a campaign's per-run results."""
     out: dict = {}
     for i in sorted({r["idx"] for r in results}):
-        table, label = CASES[i][0], CASES[i][1]
+        table, label = CASES[i].table, CASES[i].label
         rs = [r for r in results if r["idx"] == i]
         m = {}
         for k in KEYS:
@@ -439,7 +454,7 @@ def report(results, seeds, idxs) -> str:
              "also against the governed reference eta_i (ERRATA).", ""]
     tm = means(results)
     for table in TABLES:
-        rows = [i for i in idxs if CASES[i][0] == table]
+        rows = [i for i in idxs if CASES[i].table == table]
         if not rows:
             continue
         lines += [f"### {TITLES[table]}", "",
@@ -449,9 +464,9 @@ def report(results, seeds, idxs) -> str:
             c = CASES[i]
             rs = [r for r in results if r["idx"] == i]
             done = sum(r["completed"] for r in rs)
-            th = c[6]
+            th = c.thesis
             lines.append(
-                f"| {c[1]} | {done}/{len(rs)} | {_ms([r['time_s'] for r in rs])} | "
+                f"| {c.label} | {done}/{len(rs)} | {_ms([r['time_s'] for r in rs])} | "
                 f"{_ms([r['iae'] for r in rs])} ({th[0]}) | {_ms([r['iaew'] for r in rs])} "
                 f"({th[1]}) | {_ms([r['iadc'] for r in rs])} ({th[2]}) | "
                 f"{_ms([r['iae_ref'] for r in rs])} | {_ms([r['iaew_ref'] for r in rs])} |")
@@ -465,7 +480,7 @@ def report(results, seeds, idxs) -> str:
                 why = f" Why: {c.why}" if (not ok and c.why) else ""
                 lines.append(f"- {v}: {c.text} ({c.where}). {detail}.{why}")
             lines.append("")
-    ii = [i for i in idxs if CASES[i][0] == "3.3" and CASES[i][1] == "I&I unconstr."]
+    ii = [i for i in idxs if CASES[i].table == "3.3" and CASES[i].label == "I&I unconstr."]
     if ii and spread(results, ii[0]) is not None:
         lines += [f"I&I's IAEW spread across seeds on thesis_sim: "
                   f"{100 * spread(results, ii[0]):.1f} % (standard deviation / mean).", ""]
@@ -484,7 +499,7 @@ def run_campaign(seeds, jobs, out: Path, max_time=1500.0, cases=None, progress=p
             r = f.result()
             results.append(r)
             c = CASES[r["idx"]]
-            progress(f"[{n}/{len(work)}] Table {c[0]} {c[1]:14s} seed {r['seed']}: IAE "
+            progress(f"[{n}/{len(work)}] Table {c.table} {c.label:14s} seed {r['seed']}: IAE "
                      f"{r['iae']:.1f} IAEW {r['iaew']:.1f} IADC {r['iadc']:.1f} "
                      f"({'complete' if r['completed'] else 'INCOMPLETE'}, {r['time_s']:.0f} s) "
                      f"[{time.monotonic() - t0:.0f} s]")
@@ -494,7 +509,7 @@ def run_campaign(seeds, jobs, out: Path, max_time=1500.0, cases=None, progress=p
                     "time_s", "iae", "iaew", "iadc", "iae_vs_eta_i", "iaew_vs_eta_i"])
         for r in sorted(results, key=lambda r: (r["idx"], r["seed"])):
             c = CASES[r["idx"]]
-            w.writerow([c[0], c[1], c[2], c[3], c[4], r["seed"], r["completed"],
+            w.writerow([c.table, c.label, c.profile, c.law, c.handling, r["seed"], r["completed"],
                         f"{r['time_s']:.2f}", f"{r['iae']:.4f}", f"{r['iaew']:.4f}",
                         f"{r['iadc']:.4f}", r["iae_ref"] or "", r["iaew_ref"] or ""])
     md = report(results, seeds, idxs)
@@ -509,10 +524,10 @@ def _plot(results, out):
     import matplotlib.pyplot as plt
     fig, axs = plt.subplots(1, 3, figsize=(16, 4.8))
     idxs = sorted({r["idx"] for r in results})
-    labels = [f"{CASES[i][0]} {CASES[i][1]}" for i in idxs]
+    labels = [f"{CASES[i].table} {CASES[i].label}" for i in idxs]
     for ax, key, k in zip(axs, ("iae", "iaew", "iadc"), range(3)):
         ours = [statistics.mean([r[key] for r in results if r["idx"] == i]) for i in idxs]
-        theirs = [CASES[i][6][k] for i in idxs]
+        theirs = [CASES[i].thesis[k] for i in idxs]
         x = range(len(idxs))
         ax.bar([v - 0.2 for v in x], ours, 0.4, label="csad-dp (mean)")
         ax.bar([v + 0.2 for v in x], theirs, 0.4, label="thesis")
@@ -527,9 +542,7 @@ def _plot(results, out):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     if any(a == "--study" or a.startswith("--study=") for a in argv):
         # campaign --study NAME [--scheduler tcp://HOST:PORT] ...: the study engine (dask)
         from .study import main as study_main
@@ -545,7 +558,7 @@ def main(argv=None):
                     "config/studies) on the Dask study engine instead: "
                     "`ros2 run csad_bringup study --help` lists its options (--scheduler ...)")
     args = ap.parse_args(argv)
-    idxs = [i for i, c in enumerate(CASES) if c[0] in args.tables]
+    idxs = [i for i, c in enumerate(CASES) if c.table in args.tables]
     md = run_campaign(list(range(1, args.seeds + 1)), args.jobs, Path(args.out), args.max_time,
                       cases=idxs)
     print()

@@ -14,8 +14,9 @@ THESIS_MARK = "4.7 L1 MRS"        # the lab-2 choice: L1 with MRS, Table 4.6 gai
 
 def _fields(case):
     """(table, label, profile, law, handling, controller overrides, thesis values) of a campaign
-    case, whether a tuple in campaign.py's order or an object with those attributes."""
-    if isinstance(case, (tuple, list)):
+    case (a ``campaign.Case``, or any object with those attributes, or a plain tuple in that
+    order)."""
+    if isinstance(case, (tuple, list)) and not hasattr(case, "_fields"):
         table, label, profile, law, handling, ctl, thesis = case[:7]
     else:
         g = getattr
