@@ -15,6 +15,48 @@ if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST":
     os.environ.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", _XML)
 
 
+KINDS = ("core", "ros", "system")
+
+
+def pytest_addoption(parser):
+    parser.addini("csad_require_kind", type="bool", default=False,
+                  help="fail collection when a test has none of the markers core / ros / "
+                       "system (every test file says what kind of test it is)")
+
+
+def _unmarked(items):
+    """{file: count} of the collected tests that carry none of KINDS."""
+    files: dict[str, int] = {}
+    for item in items:
+        if not any(item.get_closest_marker(k) for k in KINDS):
+            path = str(Path(str(item.fspath)).relative_to(Path(__file__).resolve().parents[1]))
+            files[path] = files.get(path, 0) + 1
+    return files
+
+
+def pytest_collection_modifyitems(session, config, items):
+    files = _unmarked(items)
+    config.stash[_UNMARKED] = files
+    if files and config.getini("csad_require_kind"):
+        listing = "\n".join(f"  {f} ({n} test{'s' if n > 1 else ''})"
+                             for f, n in sorted(files.items()))
+        raise pytest.UsageError(
+            "tests without a kind marker (core, ros or system; pytest.ini csad_require_kind "
+            "is true): give each file a module-level pytestmark = pytest.mark.<kind>, or mark "
+            "the tests one by one where a file mixes kinds:\n" + listing)
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    files = config.stash.get(_UNMARKED, {})
+    if files:
+        terminalreporter.write_line(
+            f"note: {sum(files.values())} tests in {len(files)} files have no kind marker "
+            f"(core/ros/system): {', '.join(sorted(files))}")
+
+
+_UNMARKED = pytest.StashKey[dict]()
+
+
 @pytest.fixture
 def ros():
     """rclpy initialised for one test (nodes in-process, on the test's own domain)."""
