@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
-# The 4-corner DP test through `ros2 run`: plant, estimator, controller, guidance, metrics and the
-# recorder as separate processes, in lockstep simulation unless --realtime.
+# The 4-corner DP test through `ros2 run`: plant, estimator, controller, guidance, metrics (the
+# allocator with six thrusters) and the recorder as separate processes, in lockstep simulation
+# unless --realtime. The nodes, their parameters and remaps come from the graph's description
+# (python -m csad_bringup.pipeline commands); this script only starts and watches them.
 #
 #   scripts/run_4corner.sh [--controller npnv|nplv|l1|ii] [--handling none|mrs|cg|mrs+cg]
 #                          [--profile NAME|FILE] [--seed N] [--realtime] [--out DIR]
@@ -94,11 +96,7 @@ case "$PROFILE" in
     PFILE="$ROOT/config/profiles/$PROFILE.yaml"
     [ -f "$PFILE" ] || die "unknown profile '$PROFILE'; expected one of $(cd "$ROOT/config/profiles" && ls -- *.yaml | sed 's/\.yaml$//' | paste -sd' ' | sed 's/ /, /g') or a .yaml file" ;;
 esac
-FEEDBACK=$(python "$HELP" profile "$PFILE") || exit 2
-if [ "$LIVE" = 1 ]; then
-  LIVE_CHECK=$(ros2 run csad_metrics live --help 2>&1 >/dev/null) \
-    || die "--live: cannot start the live view (ros2 run csad_metrics live): $(echo "$LIVE_CHECK" | tail -1)"
-fi
+python "$HELP" profile "$PFILE" > /dev/null || exit 2
 
 # A ROS domain of our own, its ports below the ephemeral range, and no other graph on it
 if [ -n "${ROS_DOMAIN_ID:-}" ]; then
@@ -125,39 +123,63 @@ mkdir -p -- "$RUN/logs"
 RUN="$(cd -- "$RUN" && pwd)"
 [ -e "$RUN/bag" ] && die "$RUN/bag exists; choose another --out"
 
-SIM=true; [ "$MODE" = realtime ] && SIM=false
-NS=(-r __ns:=/csad)
-COMMON=(--params-file "$PFILE" -p "use_sim_time:=$SIM")
-REMAP=()
-case "$FEEDBACK" in
-  measured) REMAP=(-r state/estimate:=sim/measurement) ;;
-  truth) REMAP=(-r state/estimate:=state/truth) ;;
-esac
-CG=false; case "$HANDLING" in *cg) CG=true ;; esac
-PLANT_EXTRA=(-p "node.mode:=$MODE")
-[ -n "$SEED" ] && PLANT_EXTRA+=(-p "seed:=$SEED")
-[ "$FEEDBACK" = truth ] && PLANT_EXTRA+=(-p node.lockstep_wait:=every_step)
-# the start barrier: step 0 waits until these nodes say their inputs are connected
-WAIT_READY=controller,guidance,metrics; [ "$FEEDBACK" = estimator ] && WAIT_READY="estimator,$WAIT_READY"
-PLANT_EXTRA+=(-p "node.wait_ready:=$WAIT_READY")
+# The graph: per node its name, host, delay, flags and `ros2 run` arguments (NUL-separated
+# fields, a record ended by an empty field; csad_bringup.pipeline). Values stay data.
+PIPE_ARGS=(--profile "$PFILE" --controller "$CONTROLLER" --handling "$HANDLING" --run-dir "$RUN")
+[ "$MODE" = realtime ] && PIPE_ARGS+=(--mode realtime)
+[ -n "$SEED" ] && PIPE_ARGS+=(--seed "$SEED")
+[ "$LIVE" = 1 ] && PIPE_ARGS+=(--live-port "$LIVE_PORT")
+python -m csad_bringup.pipeline commands --format nul "${PIPE_ARGS[@]}" > "$RUN/logs/commands.nul" \
+  || die "cannot describe the graph (python -m csad_bringup.pipeline commands)"
+python -m csad_bringup.pipeline commands "${PIPE_ARGS[@]}" > "$RUN/logs/commands.sh" 2>/dev/null || true
+mapfile -d '' -t FIELDS < "$RUN/logs/commands.nul"
+NAMES=(); declare -A HOST=() DELAY=() FLAGS=() ARGV=()
+i=0
+while [ "$i" -lt "${#FIELDS[@]}" ]; do
+  n=${FIELDS[i]}; NAMES+=("$n"); HOST[$n]=${FIELDS[i+1]}; DELAY[$n]=${FIELDS[i+2]}
+  FLAGS[$n]=",${FIELDS[i+3]},"; i=$(( i + 4 )); ARGV[$n]=$i
+  while [ -n "${FIELDS[i]}" ]; do i=$(( i + 1 )); done
+  i=$(( i + 1 ))
+done
+has() { [[ "${FLAGS[$1]}" == *",$2,"* ]]; }   # node, flag
+argv_of() {  # node -> the array ARGS: its ros2 run arguments
+  local j=${ARGV[$1]}; ARGS=()
+  while [ -n "${FIELDS[j]}" ]; do ARGS+=("${FIELDS[j]}"); j=$(( j + 1 )); done
+}
+for n in "${NAMES[@]}"; do
+  if has "$n" address; then   # a view the user asked for: say now when it cannot start
+    argv_of "$n"
+    CHECK=$(ros2 run "${ARGS[0]}" "${ARGS[1]}" --help 2>&1 >/dev/null) \
+      || die "--live: cannot start the live view (ros2 run ${ARGS[0]} ${ARGS[1]}): $(echo "$CHECK" | tail -1)"
+  fi
+done
 
 echo "csad-dp 4-corner: $CONTROLLER with $HANDLING, profile $(basename -- "$PFILE" .yaml), $MODE, domain $ROS_DOMAIN_ID"
-[ -n "$HOSTS" ] && echo "hosts: plant, guidance, metrics, recorder on $SHORE_NS; estimator, controller on $VESSEL_NS"
+if [ -n "$HOSTS" ]; then
+  on() { local out=(); for n in "${NAMES[@]}"; do [ "${HOST[$n]}" = "$1" ] && ! has "$n" optional && out+=("$n"); done; local IFS=,; echo "${out[*]}" | sed 's/,/, /g'; }
+  echo "hosts: $(on shore) on $SHORE_NS; $(on vessel) on $VESSEL_NS"
+fi
 echo "run directory: $RUN"
 
 declare -A PIDS=()
-start() {  # name, then the ros2 run arguments
-  local name="$1"; shift
+start() {  # name: its ros2 run arguments from the description, on its host, logged
+  local name="$1"
   local pfx=("${SHORE_PFX[@]}")
-  case "$name" in estimator|controller) pfx=("${VESSEL_PFX[@]}") ;; esac
+  [ "${HOST[$name]}" = vessel ] && pfx=("${VESSEL_PFX[@]}")
+  argv_of "$name"
   # every node ends with this script, even when it is killed (SIGKILL included): the ros2 run
   # shim and the nodes set PR_SET_PDEATHSIG (CSAD_PARENT_PID: the process they must outlive)
-  CSAD_PARENT_PID=$$ setsid "${pfx[@]}" ros2 run "$@" > "$RUN/logs/$name.log" 2>&1 &
+  CSAD_PARENT_PID=$$ setsid "${pfx[@]}" ros2 run "${ARGS[@]}" > "$RUN/logs/$name.log" 2>&1 &
   PIDS[$name]=$!
 }
 stop_all() {
-  local order=(plant estimator controller guidance metrics recorder live)
-  [ -n "${PIDS[plant]:-}" ] && kill -INT -- "-${PIDS[plant]}" 2>/dev/null && sleep 0.5
+  # the clock first (nothing more is computed), then the others in start order
+  local order=() n
+  for n in "${NAMES[@]}"; do has "$n" clock && order+=("$n"); done
+  for n in "${order[@]}"; do
+    [ -n "${PIDS[$n]:-}" ] && kill -INT -- "-${PIDS[$n]}" 2>/dev/null && sleep 0.5
+  done
+  for n in "${NAMES[@]}"; do has "$n" clock || order+=("$n"); done
   for n in "${order[@]}"; do
     [ -n "${PIDS[$n]:-}" ] && kill -INT -- "-${PIDS[$n]}" 2>/dev/null || true
   done
@@ -177,42 +199,37 @@ trap on_exit EXIT
 trap 'echo; echo "interrupted"; exit 130' INT TERM
 
 python "$HELP" shm-clean || true
-start recorder csad_metrics record -o "$RUN/bag" --ros-args "${NS[@]}" -p "use_sim_time:=$SIM"
-start metrics csad_metrics metrics --ros-args "${NS[@]}" "${COMMON[@]}" "${REMAP[@]}" \
-  -p "run_dir:=$RUN" -p node.truth:=true -p "node.reference:=$CG"
-start guidance csad_guidance four_corner --ros-args "${NS[@]}" "${COMMON[@]}" "${REMAP[@]}"
-start controller csad_control controller --ros-args "${NS[@]}" "${COMMON[@]}" "${REMAP[@]}" \
-  -p "law:=$CONTROLLER" -p "handling:=$HANDLING"
-if [ "$FEEDBACK" = estimator ]; then
-  start estimator csad_estimator estimator --ros-args "${NS[@]}" "${COMMON[@]}"
-fi
-if [ "$LIVE" = 1 ]; then
-  start live csad_metrics live --port "$LIVE_PORT" --ros-args -p "use_sim_time:=$SIM"
-  t_live=$(( $(date +%s) + 30 ))
-  ADDR=""
-  while [ -z "$ADDR" ] && [ "$(date +%s)" -lt "$t_live" ] && kill -0 "${PIDS[live]}" 2>/dev/null; do
-    ADDR=$(grep -m1 -o 'ws://[^ ]*' "$RUN/logs/live.log" 2>/dev/null || true)
-    [ -n "$ADDR" ] || sleep 0.2
-  done
-  if [ -n "$ADDR" ]; then
-    echo "live view: $(grep -m1 '^live: ' "$RUN/logs/live.log" | sed 's/^live: //')"
-  else
-    echo "run_4corner: the live view did not report an address; the last lines of $RUN/logs/live.log:" >&2
-    tail -5 "$RUN/logs/live.log" >&2 || true
+PROGRESS_LOGS=()
+for n in "${NAMES[@]}"; do
+  [ "${DELAY[$n]}" = 0 ] || sleep "${DELAY[$n]}"
+  start "$n"
+  has "$n" progress && PROGRESS_LOGS+=("$RUN/logs/$n.log")
+  if has "$n" address; then    # the live view: wait for its address and show it
+    log="$RUN/logs/$n.log"
+    t_addr=$(( $(date +%s) + 30 ))
+    ADDR=""
+    while [ -z "$ADDR" ] && [ "$(date +%s)" -lt "$t_addr" ] && kill -0 "${PIDS[$n]}" 2>/dev/null; do
+      ADDR=$(grep -m1 -o 'ws://[^ ]*' "$log" 2>/dev/null || true)
+      [ -n "$ADDR" ] || sleep 0.2
+    done
+    if [ -n "$ADDR" ]; then
+      echo "live view: $(grep -m1 "^$n: " "$log" | sed "s/^$n: //")"
+    else
+      echo "run_4corner: the live view did not report an address; the last lines of $log:" >&2
+      tail -5 "$log" >&2 || true
+    fi
   fi
-fi
-sleep 1
-start plant csad_plant plant --ros-args "${NS[@]}" --params-file "$PFILE" "${PLANT_EXTRA[@]}"
+done
 
 t0=$(date +%s)
 last=""
 while [ ! -f "$RUN/summary.json" ]; do
   for n in "${!PIDS[@]}"; do
     if ! kill -0 "${PIDS[$n]}" 2>/dev/null; then
-      if [ "$n" = live ]; then   # the view is not the test: say so, go on
-        echo "run_4corner: the live view ended; the last lines of $RUN/logs/live.log:" >&2
-        tail -5 "$RUN/logs/live.log" >&2 || true
-        unset 'PIDS[live]'; continue
+      if has "$n" optional; then   # not the test (the live view): say so, go on
+        echo "run_4corner: $n ended; the last lines of $RUN/logs/$n.log:" >&2
+        tail -5 "$RUN/logs/$n.log" >&2 || true
+        unset "PIDS[$n]"; continue
       fi
       DIED="$n"; break
     fi
@@ -227,8 +244,8 @@ while [ ! -f "$RUN/summary.json" ]; do
     exit 1
   fi
   # the leg (guidance) and the simulated time with the real-time factor (the plant)
-  leg=$( (grep -h -o 'leg [0-9]* of [0-9]*' "$RUN/logs/guidance.log" 2>/dev/null || true) | tail -1)
-  sim=$( (grep -h -o 'progress: .*' "$RUN/logs/plant.log" 2>/dev/null || true) | tail -1)
+  leg=$( (grep -h -o 'leg [0-9]* of [0-9]*' "${PROGRESS_LOGS[@]}" 2>/dev/null || true) | tail -1)
+  sim=$( (grep -h -o 'progress: .*' "${PROGRESS_LOGS[@]}" 2>/dev/null || true) | tail -1)
   sim=${sim#progress: }
   line="${leg:-leg 1 of 5}${sim:+ | $sim}"
   if [ -n "$leg$sim" ] && [ "$line" != "$last" ]; then

@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """The Python side of scripts/run_4corner.sh. Every value comes in as an argument (never as code).
 
-  run_helpers.py profile FILE          check a profile (every node's parameters); print its feedback
+  run_helpers.py profile FILE          check a profile (every node's parameters, the graph's
+                                       description); print its feedback
   run_helpers.py summary RUN_DIR       print the metrics table of RUN_DIR/summary.json
   run_helpers.py completed RUN_DIR     exit 0 when the test completed, 3 when not
   run_helpers.py domains               print "LO HI": the run script's domain range (below)
@@ -43,11 +44,11 @@ def one_line(text) -> str:
 # ---------------------------------------------------------------- profile
 def cmd_profile(path: str) -> int:
     try:
-        from csad_bringup.profiles import load_profile
-        prof = load_profile(path)
+        from csad_bringup.pipeline import check
+        pipe = check(path)
     except Exception as exc:  # noqa: BLE001 - any bad profile: one line
         fail(f"profile {path}: {one_line(exc)}")
-    print(prof.pipeline.feedback)
+    print(pipe.feedback)
     return 0
 
 

@@ -76,6 +76,8 @@ def test_six_thrusters_add_the_allocator_and_the_barrier_waits_for_it():
     assert p.names.index("allocator") < p.names.index("plant")
     assert p.node("allocator").host == "vessel"
     assert "allocator" in _p(p.node("plant"))["node.wait_ready"].split(",")
+    assert _p(p.node("metrics"))["node.thrusters"] == "true"     # per-thruster metrics
+    assert "node.thrusters" not in _p(pl.describe("lab2").node("metrics"))
     assert p.stages.index(pl.CONTROL) < p.stages.index(pl.ALLOCATE) < p.stages.index(pl.ACTUATE)
     # the thesis simulator keeps the generalized force: no allocator
     assert "allocator" not in pl.describe("thesis_sim").names

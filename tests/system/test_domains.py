@@ -13,6 +13,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import run_helpers  # noqa: E402
 
 
+@pytest.mark.core
 def test_the_run_domains_keep_their_ports_below_the_ephemeral_range():
     r = subprocess.run([sys.executable, str(ROOT / "scripts/run_helpers.py"), "domains"],
                        capture_output=True, text=True, timeout=30)
@@ -28,7 +29,7 @@ def test_the_run_domains_keep_their_ports_below_the_ephemeral_range():
     assert run_helpers.max_domain(32768) == 100 and run_helpers.max_domain(7650) == 0
 
 
-@pytest.mark.ros
+@pytest.mark.system
 def test_a_second_graph_on_the_same_domain_is_refused(tmp_path):
     import rclpy
     from rclpy.context import Context
@@ -49,7 +50,6 @@ def test_a_second_graph_on_the_same_domain_is_refused(tmp_path):
         other.create_publisher(Clock, "/clock", CLOCK)
         time.sleep(0.5)
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        t0 = time.monotonic()
         r = subprocess.run(["bash", str(ROOT / "scripts/run_4corner.sh"), "--out",
                             str(tmp_path / "run")], capture_output=True, text=True, timeout=120,
                            env=env)

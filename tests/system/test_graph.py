@@ -1,4 +1,6 @@
-"""The node graph in one process, on one executor, in lockstep (real rclpy, real DDS)."""
+"""The node graph in one process, on one executor, in lockstep (real rclpy, real DDS): whole
+4-corner runs, and the twin == DDS equality (lab2 with the estimator, thesis_sim with the
+measurements)."""
 import math
 
 import numpy as np
@@ -7,9 +9,10 @@ import rclpy
 
 from csad_bringup import twin
 from csad_bringup.graph import build_graph, run_lockstep
+from csad_common.msgs import stamp_to_s
 from csad_common.spin import make_executor
 
-pytestmark = pytest.mark.ros
+pytestmark = pytest.mark.system        # whole runs of the graph
 
 SMALL = {"guidance": {"size_m": 0.5}}
 
@@ -39,16 +42,20 @@ def test_full_4corner_completes_with_every_law(ros, law):
     _close(nodes, ex)
 
 
-def test_lockstep_graph_equals_the_offline_twin(ros):
+@pytest.mark.parametrize("profile", ["lab2", "thesis_sim"])
+def test_lockstep_graph_equals_the_offline_twin(ros, profile):
     """Same seed: the same leg-switch steps and the same metrics (1e-6 relative; bit for bit
-    in practice) from the DDS graph and from the twin."""
-    nodes = _graph("l1", "mrs", {"plant": {"seed": 7}})
+    in practice) from the DDS graph and from the twin (the estimator in the loop with lab2,
+    the plant's measurements with thesis_sim)."""
+    nodes = _graph("l1", "mrs", {"plant": {"seed": 7}}, profile=profile)
+    assert ("estimator" in nodes) == (profile == "lab2")
     ex = make_executor()
     assert run_lockstep(nodes, ex, max_wall_s=600)
     live = nodes["metrics"].summary
     _close(nodes, ex)
-    r = twin.run("lab2", law="l1", handling="mrs", seed=7,
+    r = twin.run(profile, law="l1", handling="mrs", seed=7,
                  overrides={"guidance": {"size_m": 0.5}})
+    assert live["completed"] and r.completed
     assert [round(t * 100) for t in live["leg_switch_s"]] == r.leg_switch_steps
     for k in ("iae", "iaew", "iadc", "energy"):
         assert live["metrics"]["total"][k] == pytest.approx(r.metrics["total"][k], rel=1e-6)
@@ -63,7 +70,7 @@ def test_frozen_capture_mid_leg_gives_no_spike_in_the_force(ros):
                                               "mocap.faults.jump_rate": 0.0}})
     taus = []
     nodes["controller"].pub_tau.publish = (lambda orig: (lambda m: (taus.append(
-        (m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, m.wrench.force.x,
+        (stamp_to_s(m.header.stamp), m.wrench.force.x,
          m.wrench.force.y, m.wrench.torque.z)), orig(m))[1]))(nodes["controller"].pub_tau.publish)
     ex = make_executor()
     assert run_lockstep(nodes, ex, max_wall_s=300, until=lambda: nodes["plant"].plant.t > 14.0)

@@ -8,6 +8,9 @@ import time
 
 import pytest
 
+# ros2 run as a user types it: processes through the ament index
+pytestmark = pytest.mark.system
+
 
 def ros2(*args, **kw):
     return subprocess.run(["ros2", *args], capture_output=True, text=True, timeout=60, **kw)
@@ -40,7 +43,6 @@ def test_other_verbs_say_they_are_not_available():
     assert r.returncode == 1 and "not available in this installation" in r.stderr
 
 
-@pytest.mark.ros
 def test_sigterm_is_forwarded_to_the_node():
     p = subprocess.Popen(["ros2", "run", "csad_guidance", "four_corner"],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

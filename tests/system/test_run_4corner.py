@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = pytest.mark.ros
+pytestmark = pytest.mark.system
 
 
 def test_run_4corner_through_ros2_run(tmp_path):

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = pytest.mark.ros
+pytestmark = pytest.mark.system
 
 
 def _alive(pid):

@@ -4,6 +4,7 @@ in its constructor; the shared-memory files of killed nodes."""
 import json
 import os
 import re
+import shlex
 import signal
 import subprocess
 import sys
@@ -16,6 +17,10 @@ import yaml
 ROOT = Path(__file__).resolve().parents[2]
 SCRIPT = ROOT / "scripts" / "run_4corner.sh"
 HELPERS = ROOT / "scripts" / "run_helpers.py"
+SIX = ROOT / "tests" / "thrusters" / "lab2_six.yaml"
+
+# every test here runs the script, ros2 run or DDS processes
+pytestmark = pytest.mark.system
 
 
 def script_env(**extra):
@@ -30,8 +35,9 @@ def run_script(*args, cwd=None, timeout=120, **kw):
                           timeout=timeout, cwd=cwd, env=script_env(), **kw)
 
 
-def short_profile(path: Path, size_m: float = 0.25) -> Path:
-    prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
+def short_profile(path: Path, size_m: float = 0.25, base: Path = ROOT / "config/profiles/lab2.yaml"
+                  ) -> Path:
+    prof = yaml.safe_load(base.read_text())
     prof["/**/guidance"]["ros__parameters"]["size_m"] = size_m
     path.write_text(yaml.safe_dump(prof))
     return path
@@ -91,7 +97,6 @@ def test_twin_with_an_unknown_profile_says_so_in_one_line():
     assert one_line_error(r).startswith("twin: unknown profile 'nope'")
 
 
-@pytest.mark.ros
 def test_a_node_that_fails_in_its_constructor_is_named():
     r = subprocess.run(["ros2", "run", "csad_guidance", "four_corner", "--ros-args", "-p",
                         "size_m:=-1.0"], capture_output=True, text=True, timeout=120)
@@ -105,7 +110,6 @@ def _no_injection_marks(*dirs):
     return [p for d in dirs for p in Path(d).glob("pwned*")]
 
 
-@pytest.mark.ros
 def test_hostile_file_names_run_no_code_and_the_progress_line(tmp_path):
     """A profile and a run directory whose names are Python code: the values reach Python as
     arguments, never as code (the old script ran `id` from such a name)."""
@@ -129,9 +133,35 @@ def test_hostile_file_names_run_no_code_and_the_progress_line(tmp_path):
     assert any(pat.match(ln) for ln in prog), prog
     for ln in prog:
         assert ln.count("leg ") == 1, ln
+    # the commands came from the graph's description; lab2 has no allocator
+    cmds = (out / "logs" / "commands.sh").read_text()
+    assert "csad_plant plant" in cmds and "allocator" not in cmds
 
 
-@pytest.mark.ros
+def test_six_thrusters_start_the_allocator_and_the_barrier_waits_for_it(tmp_path):
+    """Issue 17: a profile whose plant has six thrusters: the script starts the allocator (the
+    graph's description adds it), the plant's start barrier waits for its announcement, and
+    the run completes with the bag reproducing the live metrics."""
+    pfile = short_profile(tmp_path / "six.yaml", base=SIX)
+    out = tmp_path / "run"
+    r = run_script("--profile", str(pfile), "--out", str(out), "--no-plots", timeout=900)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "agrees with the live summary" in r.stdout
+    logs = out / "logs"
+    cmds = [shlex.split(ln) for ln in (logs / "commands.sh").read_text().splitlines()]
+    assert ["ros2", "run", "csad_thrusters", "allocator"] in [c[:4] for c in cmds]
+    (plant,) = [c for c in cmds if c[2:4] == ["csad_plant", "plant"]]
+    (ready,) = [a.split(":=", 1)[1] for a in plant if a.startswith("node.wait_ready:=")]
+    assert "allocator" in ready.split(",")
+    # the barrier saw the allocator's announcement before step 0
+    (line,) = [ln for ln in (logs / "plant.log").read_text().splitlines()
+               if "graph ready: " in ln][:1]
+    assert "allocator" in line.split("graph ready: ", 1)[1].split(", ")
+    assert (logs / "allocator.log").stat().st_size > 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["completed"] is True
+
+
 def test_a_bag_that_disagrees_with_the_live_metrics_fails_the_run(tmp_path):
     pfile = short_profile(tmp_path / "short.yaml")
     out = tmp_path / "run"
@@ -186,7 +216,6 @@ NODE = ("import rclpy, time\nfrom std_msgs.msg import String\nrclpy.init()\n"
         "print('up', flush=True)\ntime.sleep(600)\n")
 
 
-@pytest.mark.ros
 def test_shared_memory_of_killed_nodes_is_removed_and_live_ones_kept():
     dead = subprocess.Popen([sys.executable, "-c", NODE], stdout=subprocess.PIPE, text=True)
     live = subprocess.Popen([sys.executable, "-c", NODE], stdout=subprocess.PIPE, text=True)
@@ -216,7 +245,6 @@ def test_shared_memory_of_killed_nodes_is_removed_and_live_ones_kept():
                 p.wait()
 
 
-@pytest.mark.ros
 def test_live_starts_the_view_and_prints_its_address(tmp_path):
     pfile = short_profile(tmp_path / "short.yaml")
     out = tmp_path / "run"

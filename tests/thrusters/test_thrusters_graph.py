@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = pytest.mark.ros
+pytestmark = pytest.mark.system        # whole runs: the DDS graph and the twin
 
 SIX = str(Path(__file__).with_name("lab2_six.yaml"))
 

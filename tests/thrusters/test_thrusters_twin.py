@@ -1,5 +1,5 @@
-"""The plant and the twin with CSAD's six thrusters (opt-in: plant thrusters.model six; every
-profile keeps the generalized force). Test-only profile: tests/thrusters/lab2_six.yaml."""
+"""The plant and the twin with CSAD's six thrusters (plant thrusters.model six; the thesis
+simulator keeps the generalized force). Profile: tests/thrusters/lab2_six.yaml."""
 from pathlib import Path
 
 import pytest
@@ -7,12 +7,21 @@ import pytest
 SIX = str(Path(__file__).with_name("lab2_six.yaml"))
 
 
-def test_every_profile_keeps_the_generalized_force():
+@pytest.mark.core
+def test_thesis_sim_keeps_the_generalized_force_and_six_thrusters_mean_an_allocator():
+    """Table 3.3 stays comparable (thesis_sim: the generalized force); a profile whose plant
+    has six thrusters gets the allocator in its graph, one without does not."""
+    from csad_bringup.pipeline import describe
     from csad_bringup.profiles import available, load_profile
-    for name in available():
-        assert load_profile(name).plant.thrusters.model == "generalized", name
+    assert load_profile("thesis_sim").plant.thrusters.model == "generalized"
+    for name in [*available(), SIX]:
+        six = load_profile(name).plant.thrusters.model == "six"
+        pipe = describe(name)
+        assert pipe.six == six and ("allocator" in pipe.names) == six, name
+    assert describe(SIX).six
 
 
+@pytest.mark.core
 def test_six_thruster_plant_refuses_the_other_kind_of_command():
     from dataclasses import replace
     from csad_plant.config import PlantConfig, ThrusterConfig
@@ -27,6 +36,7 @@ def test_six_thruster_plant_refuses_the_other_kind_of_command():
         gen.command_thrusters([0.0] * 6, [0.0] * 6, 0.0)
 
 
+@pytest.mark.core
 def test_six_thruster_plant_times_out_to_zero_thrust():
     from dataclasses import replace
     from csad_plant.config import PlantConfig, ThrusterConfig
@@ -50,6 +60,7 @@ def _grab():
     return parts, {0: hook}
 
 
+@pytest.mark.system
 def test_twin_with_six_thrusters_completes_the_4_corner_test():
     from csad_bringup import twin
     parts, hooks = _grab()
@@ -59,6 +70,7 @@ def test_twin_with_six_thrusters_completes_the_4_corner_test():
     assert out is not None and len(out.thrust_n) == 6
 
 
+@pytest.mark.system
 def test_lost_bow_thruster_mid_leg_reconfigured_still_completes():
     """Thruster 1 (bow centre) lost for good at t = 80 s, in leg 2: the allocator leaves it out
     (its command is zero from then on) and the test completes."""

@@ -273,7 +273,9 @@ def describe(profile: str = "lab2", *, mode: str = "lockstep", law: str | None =
              ("metrics", "guidance", "controller", "estimator", "allocator")]
     extra: dict[str, dict] = {
         "metrics": {**({"run_dir": str(run_dir)} if run_dir is not None else {}),
-                    "node.truth": True, "node.reference": cg},
+                    "node.truth": True, "node.reference": cg,
+                    # six thrusters: join the allocator's per-thruster commands too
+                    **({"node.thrusters": True} if six else {})},
         "controller": {k: v for k, v in (("law", law), ("handling", handling))
                        if v is not None},
         "plant": {"node.mode": mode,
