@@ -4,7 +4,11 @@ through `ros2 run` on the lab2 profile (the 4-corner test under way); the plant 
 every force it receives, the time since it published the sample that force answers, and the
 interval between its loop ticks, and reports both on /diagnostics, which this script reads.
 
-Run: python benchmarks/bench_realtime.py [--seconds 60] [--recorder]
+With ``--six`` the plant has CSAD's six thrusters (``thrusters.model: six``) and the allocator
+(``ros2 run csad_thrusters allocator``) sits between controller and plant: the latency is then
+from the sample to the per-thruster command applied (one more hop).
+
+Run: python benchmarks/bench_realtime.py [--seconds 60] [--recorder] [--six]
 """
 import argparse
 import os
@@ -23,6 +27,7 @@ ROOT = Path(__file__).resolve().parents[1]
 ap = argparse.ArgumentParser()
 ap.add_argument("--seconds", type=float, default=60.0)
 ap.add_argument("--recorder", action="store_true", help="record the run too (as run_4corner)")
+ap.add_argument("--six", action="store_true", help="six thrusters and the allocator (issue 17)")
 args = ap.parse_args()
 os.environ.setdefault("ROS_DOMAIN_ID", "229")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -37,6 +42,9 @@ cmds = {
     "plant": ["csad_plant", "plant", "--ros-args", *ns, "--params-file", prof,
               "-p", "node.mode:=realtime"],
 }
+if args.six:
+    cmds["plant"] += ["-p", "thrusters.model:=six"]
+    cmds["allocator"] = ["csad_thrusters", "allocator", "--ros-args", *ns, *common]
 if args.recorder:
     cmds["recorder"] = ["csad_metrics", "record", "-o", str(logs / "bag"), "--ros-args", *ns]
 procs = {}
@@ -89,7 +97,8 @@ if "latency_p50_ms" not in latest:
     raise SystemExit(f"no latency reported by the plant; logs in {logs}")
 g = {k: float(v) for k, v in latest.items() if k.startswith(("latency", "period"))}
 print(f"\nreal-time mode, {float(latest['t_s']):.0f} s, {int(g['latency_n'])} forces received "
-      f"({'with' if args.recorder else 'without'} the recorder), last {6000} of each:")
+      f"({'with' if args.recorder else 'without'} the recorder"
+      f"{', six thrusters and the allocator' if args.six else ''}), last {6000} of each:")
 print(f"  capture sample -> applied force: p50 {g['latency_p50_ms']:.2f} ms, p99 "
       f"{g['latency_p99_ms']:.2f} ms, max {g['latency_max_ms']:.2f} ms")
 print(f"  100 Hz loop period: p50 {g['period_p50_ms']:.2f} ms, p99 {g['period_p99_ms']:.2f} ms, "
