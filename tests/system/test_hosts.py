@@ -7,7 +7,6 @@ the test complete with the metrics of the offline twin, and the traffic cross th
 """
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -17,46 +16,21 @@ import yaml
 from csad_bringup import twin
 
 ROOT = Path(__file__).resolve().parents[2]
-pytestmark = [pytest.mark.ros, pytest.mark.skipif(
-    os.geteuid() != 0 or shutil.which("ip") is None,
-    reason="network namespaces need root and iproute2 (CI runs as root)")]
-
-
-def netns(*args):
-    return subprocess.run(["bash", str(ROOT / "scripts/netns.sh"), *args], capture_output=True,
-                          text=True, timeout=60)
-
-
-@pytest.fixture
-def hosts():
-    prefix = f"t{os.getpid() % 100000}"
-    netns("down", prefix)
-    try:
-        r = netns("up", prefix)
-        assert r.returncode == 0, r.stderr
-        yield prefix, r.stdout.strip()
-    finally:                                # a half-made "up" is taken down too
-        netns("down", prefix)
-
-
-def _rx_bytes(prefix):
-    out = netns("stats", prefix).stdout.split("\n")
-    return {line.split()[0]: int(line.split()[1]) for line in out if line.strip()}
+pytestmark = pytest.mark.system
 
 
 def test_the_loop_closes_across_two_hosts(tmp_path, hosts):
-    prefix, names = hosts
     prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
     prof["/**/guidance"]["ros__parameters"]["size_m"] = 0.5
     pfile = tmp_path / "small.yaml"
     pfile.write_text(yaml.safe_dump(prof))
-    before = _rx_bytes(prefix)
+    before = hosts.rx_bytes()
     out = tmp_path / "run"
     # the script chooses a free domain of its own (below the ephemeral ports)
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     r = subprocess.run(["bash", str(ROOT / "scripts/run_4corner.sh"), "--profile", str(pfile),
                         "--out", str(out), "--controller", "l1", "--handling", "mrs",
-                        "--hosts", names, "--no-plots"],
+                        "--hosts", hosts.names, "--no-plots"],
                        capture_output=True, text=True, timeout=900, env=env)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "agrees with the live summary" in r.stdout
@@ -72,7 +46,6 @@ def test_the_loop_closes_across_two_hosts(tmp_path, hosts):
         assert s["metrics"]["total"][k] == pytest.approx(t.metrics["total"][k], rel=1e-6)
     # every pose crossed the link to the vessel (about 23000 poses of ~100 bytes with headers),
     # every force crossed back
-    after = _rx_bytes(prefix)
-    shore, vessel = names.split(",")
-    assert after[vessel] - before[vessel] > 5_000_000
-    assert after[shore] - before[shore] > 5_000_000
+    after = hosts.rx_bytes()
+    assert after[hosts.vessel] - before[hosts.vessel] > 5_000_000
+    assert after[hosts.shore] - before[hosts.shore] > 5_000_000

@@ -5,18 +5,15 @@ publishes poses. With Fast DDS's built-in transports (sockets on 0.0.0.0) the po
 config/fastdds/loopback.xml (what scripts/run_4corner.sh, scripts/test.sh and tests/conftest.py
 use) none does."""
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from rosutil import SHORE_IP
 
 ROOT = Path(__file__).resolve().parents[2]
 XML = ROOT / "config" / "fastdds" / "loopback.xml"
-pytestmark = [pytest.mark.ros, pytest.mark.skipif(
-    os.geteuid() != 0 or shutil.which("ip") is None,
-    reason="network namespaces need root and iproute2 (CI runs as root)")]
 
 VICTIM = r"""
 import sys, time, rclpy
@@ -56,24 +53,6 @@ print("sent", k, "matched", matched, flush=True)
 """
 
 
-def netns(*args):
-    return subprocess.run(["bash", str(ROOT / "scripts/netns.sh"), *args], capture_output=True,
-                          text=True, timeout=60)
-
-
-@pytest.fixture
-def hosts():
-    prefix = f"i{os.getpid() % 100000}"
-    netns("down", prefix)
-    try:
-        r = netns("up", prefix)
-        assert r.returncode == 0, r.stderr
-        shore, vessel = r.stdout.strip().split(",")
-        yield shore, vessel
-    finally:                                # a half-made "up" is taken down too
-        netns("down", prefix)
-
-
 def _attack(shore, vessel, victim_env):
     domain = os.environ["ROS_DOMAIN_ID"]
     base = {k: v for k, v in os.environ.items()
@@ -88,7 +67,7 @@ def _attack(shore, vessel, victim_env):
         assert victim.stdout.readline().strip() == "up", victim.stderr.read()
         # another host: its own address, the victim's in ROS_STATIC_PEERS, UDP only
         aenv = dict(base, ROS_DOMAIN_ID=domain, ROS_AUTOMATIC_DISCOVERY_RANGE="SUBNET",
-                    ROS_STATIC_PEERS="10.231.0.1", FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
+                    ROS_STATIC_PEERS=SHORE_IP, FASTDDS_BUILTIN_TRANSPORTS="UDPv4")
         a = subprocess.run(["ip", "netns", "exec", vessel, sys.executable, "-c", ATTACKER,
                             "8"], capture_output=True, text=True, env=aenv, timeout=120)
         assert a.returncode == 0, a.stderr
@@ -101,8 +80,9 @@ def _attack(shore, vessel, victim_env):
     return received, matched
 
 
+@pytest.mark.system
 def test_a_remote_static_peer_cannot_inject_poses_with_the_loopback_profile(hosts):
-    shore, vessel = hosts
+    shore, vessel = hosts.shore, hosts.vessel
     # the built-in transports: the injection of the issue (the test can see it)
     received, matched = _attack(shore, vessel, {})
     assert matched >= 1 and received > 100, (received, matched)
@@ -112,6 +92,7 @@ def test_a_remote_static_peer_cannot_inject_poses_with_the_loopback_profile(host
     assert received == 0 and matched == 0, (received, matched)
 
 
+@pytest.mark.core
 def test_the_scripts_and_the_tests_use_the_loopback_profile():
     assert os.environ.get("FASTRTPS_DEFAULT_PROFILES_FILE") == str(XML)
     for f in ("scripts/run_4corner.sh", "scripts/test.sh"):
