@@ -1,10 +1,16 @@
-"""``ros2 run csad_thrusters plot <run dir or bag> [-o DIR]``: per-thruster thrust and azimuth
-(and propeller speed, where the plant recorded it) over time, ``thrusters.png``.
+"""``ros2 run csad_thrusters plot <run dir or bag> [-o DIR] [--if-present]``: per-thruster
+thrust and azimuth (and propeller speed, where the plant recorded it) over time,
+``thrusters.png`` (in the run directory by default).
 
 Reads ``state/thrusters`` (the plant's, sensor_msgs/JointState: position = azimuth, velocity =
-shaft speed, effort = effective thrust) or, without it, ``thrusters/command`` (the allocator's:
-position = commanded azimuth, effort = commanded thrust), by name in any namespace; time is the
-messages' header stamp. Joints are matched by name (``config.NAMES``).
+shaft speed, effort = effective thrust) and ``thrusters/command`` (the allocator's: position =
+commanded azimuth, effort = commanded thrust), by name in any namespace; time is the messages'
+header stamp. Joints are matched by name (``config.NAMES``). With both, the commands are drawn
+dashed over the effective values, one panel per thruster (a lost thruster: command and thrust
+at zero). ``--if-present``: a bag without either topic (a profile with the generalized force)
+is not an error: nothing is drawn, exit 0.
+
+As a function: ``plot(run_dir_or_bag, out_dir=None) -> Path``.
 """
 from __future__ import annotations
 
@@ -16,6 +22,8 @@ from pathlib import Path
 import numpy as np
 
 from csad_common.bag import BagError, BagReader
+from csad_common.cli import user_args
+from csad_common.msgs import stamp_to_s
 
 from .config import NAMES
 
@@ -26,28 +34,38 @@ def _bag_path(path: Path) -> Path:
     return path / "bag" if (path / "bag").is_dir() else path
 
 
-def read_thrusters(path) -> dict:
-    """{'topic', 't_s', 'thrust_n', 'alpha_rad', 'n_rps' (or None)} from a bag or a run dir."""
-    from rclpy.serialization import deserialize_message
-    from sensor_msgs.msg import JointState
+def read_all(path) -> dict:
+    """``{topic suffix: series}`` for each of :data:`TOPICS` in a bag or a run dir (series as
+    :func:`read_thrusters`); empty if neither is there."""
     reader = BagReader(_bag_path(Path(path)))
     found = {}
     for m in reader.messages():
         for suffix in TOPICS:
             if m.topic.endswith(suffix) and m.type == "sensor_msgs/msg/JointState":
                 found.setdefault(suffix, []).append(m.data)
+    return {suffix: _series(suffix, found[suffix]) for suffix in TOPICS if suffix in found}
+
+
+def read_thrusters(path) -> dict:
+    """{'topic', 't_s', 'thrust_n', 'alpha_rad', 'n_rps' (or None)} from a bag or a run dir:
+    ``state/thrusters`` if it is there, else ``thrusters/command``."""
+    every = read_all(path)
     for suffix in TOPICS:
-        if suffix in found:
-            break
-    else:
-        raise BagError(f"{path}: no {' or '.join(TOPICS)} (sensor_msgs/JointState) in the bag")
+        if suffix in every:
+            return every[suffix]
+    raise BagError(f"{path}: no {' or '.join(TOPICS)} (sensor_msgs/JointState) in the bag")
+
+
+def _series(suffix, raws) -> dict:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
     t, thrust, alpha, speed = [], [], [], []
-    for raw in found[suffix]:
+    for raw in raws:
         js = deserialize_message(raw, JointState)
         idx = {n: i for i, n in enumerate(js.name)}
         if any(n not in idx for n in NAMES):
             continue
-        t.append(js.header.stamp.sec + js.header.stamp.nanosec * 1e-9)
+        t.append(stamp_to_s(js.header.stamp))
         thrust.append([js.effort[idx[n]] for n in NAMES])
         alpha.append([js.position[idx[n]] for n in NAMES])
         if len(js.velocity) == len(js.name):
@@ -57,34 +75,49 @@ def read_thrusters(path) -> dict:
             "n_rps": np.array(speed) if speed and len(speed) == len(t) else None}
 
 
-def plot(path, out_dir=None) -> Path:
-    """Write ``thrusters.png`` for a run directory or bag; returns its path."""
+def plot(path, out_dir=None, *, data: dict | None = None) -> Path:
+    """Write ``thrusters.png`` for a run directory or bag (or the series ``data`` of
+    :func:`read_all`); returns its path. Default directory: the run directory (the bag's
+    directory for a run dir with ``bag/``, else the directory the bag is in)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    d = read_thrusters(path)
-    out = Path(out_dir) if out_dir is not None else (
-        Path(path) if Path(path).is_dir() and (Path(path) / "bag").is_dir() else Path("."))
+    every = read_all(path) if data is None else data
+    if not every:
+        raise BagError(f"{path}: no {' or '.join(TOPICS)} (sensor_msgs/JointState) in the bag")
+    state, cmd = every.get("state/thrusters"), every.get("thrusters/command")
+    main_d = state if state is not None else cmd
+    p = Path(path)
+    out = Path(out_dir) if out_dir is not None else (p if (p / "bag").is_dir() else p.parent)
     out.mkdir(parents=True, exist_ok=True)
-    rows = 3 if d["n_rps"] is not None else 2
-    fig, ax = plt.subplots(rows, 1, figsize=(10, 2.6 * rows), sharex=True)
+    cols = 3 if main_d["n_rps"] is not None else 2
+    fig, ax = plt.subplots(len(NAMES), cols, figsize=(5.0 * cols, 1.9 * len(NAMES)),
+                           sharex=True, squeeze=False)
+    kind = "effective" if state is not None else "commanded"
     for i, name in enumerate(NAMES):
-        ax[0].plot(d["t_s"], d["thrust_n"][:, i], lw=0.8, label=f"{i + 1} {name}")
-        ax[1].plot(d["t_s"], np.degrees(np.unwrap(d["alpha_rad"][:, i])), lw=0.8)
-        if rows == 3:
-            ax[2].plot(d["t_s"], d["n_rps"][:, i], lw=0.8)
-    kind = "effective" if d["topic"] == "state/thrusters" else "commanded"
-    ax[0].set_ylabel(f"{kind} thrust (N)")
-    ax[1].set_ylabel("azimuth (deg)")
-    if rows == 3:
-        ax[2].set_ylabel("propeller (rev/s)")
-    ax[-1].set_xlabel("t (s)")
-    ax[0].legend(ncol=3, fontsize=7)
-    ax[0].set_title(f"thrusters ({d['topic']})")
-    for a in ax:
-        a.grid(alpha=0.3)
+        a_f, a_al = ax[i, 0], ax[i, 1]
+        a_f.plot(main_d["t_s"], main_d["thrust_n"][:, i], lw=0.8, label=kind)
+        a_al.plot(main_d["t_s"], np.degrees(np.unwrap(main_d["alpha_rad"][:, i])), lw=0.8,
+                  label=kind)
+        if state is not None and cmd is not None:
+            a_f.plot(cmd["t_s"], cmd["thrust_n"][:, i], "--", lw=0.7, label="commanded")
+            a_al.plot(cmd["t_s"], np.degrees(np.unwrap(cmd["alpha_rad"][:, i])), "--", lw=0.7,
+                      label="commanded")
+        a_f.set_ylabel(f"{i + 1} {name}\nthrust (N)", fontsize=8)
+        a_al.set_ylabel("azimuth (deg)", fontsize=8)
+        if cols == 3:
+            ax[i, 2].plot(main_d["t_s"], main_d["n_rps"][:, i], lw=0.8)
+            ax[i, 2].set_ylabel("propeller (rev/s)", fontsize=8)
+        for a in ax[i]:
+            a.grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=7)
+    for a in ax[-1]:
+        a.set_xlabel("t (s)")
+    fig.suptitle("thrusters: " + " and ".join(f"{k} ({'solid' if v is main_d else 'dashed'})"
+                                              for k, v in every.items()))
+    fig.tight_layout()
     f = out / "thrusters.png"
-    fig.savefig(f, dpi=120, bbox_inches="tight")
+    fig.savefig(f, dpi=110)
     plt.close(fig)
     return f
 
@@ -92,10 +125,16 @@ def plot(path, out_dir=None) -> Path:
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="plot", description=__doc__.split("\n\n")[0])
     ap.add_argument("path", help="run directory (with bag/) or bag")
-    ap.add_argument("-o", "--out", default=None, help="output directory")
-    args = ap.parse_args(argv)
+    ap.add_argument("-o", "--out", default=None, help="output directory (default: the run's)")
+    ap.add_argument("--if-present", action="store_true",
+                    help="a bag without thruster topics draws nothing and exits 0")
+    args = ap.parse_args(user_args(argv))
     try:
-        f = plot(args.path, args.out)
+        data = read_all(args.path)
+        if not data and args.if_present:
+            print(f"plot: {args.path}: no thruster topics (generalized force): nothing drawn")
+            return 0
+        f = plot(args.path, args.out, data=data)
     except (BagError, OSError) as exc:
         print(f"plot: {' '.join(str(exc).split())}", file=sys.stderr)
         return 1
