@@ -5,57 +5,37 @@ the generalized force), each thruster lost for good at ``--at`` seconds (mid-leg
 for each law with MRS; the allocator is reconfigured from the plant's failure report (as the
 allocator node is from ``csad/thrusters``), or not with ``--no-reconfigure``.
 
+The study itself is ``ros2 run csad_bringup campaign --study thruster-failure`` (the Dask
+study engine, csad_bringup/study_failure.py, the same measures); this script runs the same
+cases one after the other in one process, and adds ``--no-reconfigure`` (the allocator is not
+told of the failure: what reconfiguration buys).
+
 Columns: completed, test time, time lost against the same law without a failure, IAE (target,
-estimated pose), largest cross-track excursion of the true position from its leg's straight
-segment after the failure (the no-failure row gives the baseline), energy. ``--figure`` writes
-the six paths of the first law (thruster_failure_paths.png).
+estimated pose), largest excursion of the true pose from its leg's track after the failure
+(study_failure.excursion; the no-failure row gives the baseline), recovery time
+(study_failure.recovery_time), energy. ``--figure`` writes the six paths of the first law
+(thruster_failure_paths.png).
 
-Note: the controllers still see their own applied force; L1 and I&I on the attained force
-(control/tau_attained) are not wired (the control package was not free in this change).
-
-Run: python benchmarks/thrusters_in_twin.py [--laws l1,npnv,nplv,ii] [--at 80]
+Run: python benchmarks/thrusters_in_twin.py [--laws npnv,l1,ii] [--at 80]
      [--thrusters 0,1,2,3,4,5,6] [--no-reconfigure] [--figure DIR]     (thruster 0 = none)
 """
 import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
 from csad_bringup import twin
+from csad_bringup.study_failure import LAWS, log_outcome
 from csad_thrusters.config import NAMES
 
 SIX = str(Path(__file__).resolve().parents[1] / "tests" / "thrusters" / "lab2_six.yaml")
-
-
-def cross_track(log, t_from):
-    """Largest distance of the true position from the straight segment of its leg after
-    t_from (the target columns hold the corner the leg goes to)."""
-    t, x, y, xt, yt, leg = log[:, 0], log[:, 1], log[:, 2], log[:, 13], log[:, 14], log[:, 25]
-    corners = {}
-    for k in range(len(t)):
-        corners.setdefault(int(leg[k]), (xt[k], yt[k]))
-    worst = 0.0
-    for k in np.flatnonzero(t >= t_from):
-        lg = int(leg[k])
-        b = np.array(corners[lg])
-        a = np.array(corners.get(lg - 1, (0.0, 0.0)))
-        p = np.array((x[k], y[k]))
-        d = b - a
-        if d @ d < 1e-12:
-            dist = float(np.hypot(*(p - b)))
-        else:
-            s = min(max((p - a) @ d / (d @ d), 0.0), 1.0)
-            dist = float(np.hypot(*(p - a - s * d)))
-        worst = max(worst, dist)
-    return worst
 
 
 def run(law, thruster, at_s, reconfigure):
     plant = {}
     if thruster:
         plant["azimuths.failures.scripted"] = [1, thruster, at_s, 0.0, 0.0]
-    ov = {"plant": plant, "controller": {"law": law, "handling": "mrs"}}
+    handling = next((h for _, lw, h in LAWS if lw == law), "mrs")   # the study's: NP-NV none
+    ov = {"plant": plant, "controller": {"law": law, "handling": handling}}
     if not reconfigure:
         # the allocator is told nothing: it keeps commanding the lost thruster
         import csad_bringup.twin as tw
@@ -70,7 +50,7 @@ def run(law, thruster, at_s, reconfigure):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--laws", default="l1,npnv,nplv,ii")
+    ap.add_argument("--laws", default="npnv,l1,ii")
     ap.add_argument("--at", type=float, default=80.0)
     ap.add_argument("--thrusters", default="0,1,2,3,4,5,6")
     ap.add_argument("--no-reconfigure", action="store_true")
@@ -81,9 +61,9 @@ def main():
         thrusters = [0] + thrusters
     print(f"lab2 with six thrusters (twin), one thruster lost at t = {args.at} s, MRS, "
           f"allocator {'not ' if args.no_reconfigure else ''}reconfigured")
-    print("| law | lost | completed | time (s) | time lost (s) | IAE | largest cross-track (m) "
-          "| energy (J) |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| law | lost | completed | time (s) | time lost (s) | IAE | largest excursion (m) "
+          "| heading (deg) | recovery (s) | energy |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     paths = {}
     for li, law in enumerate(args.laws.split(",")):
         base = None
@@ -94,9 +74,11 @@ def main():
             if i == 0:
                 base = r.sim_time_s
             name = "none" if i == 0 else f"{i} {NAMES[i - 1]}"
+            lo = log_outcome(r.log, args.at)
+            rec = "-" if lo["recovery_s"] is None else f"{lo['recovery_s']:.1f}"
             print(f"| {law} | {name} | {'yes' if r.completed else 'no'} | {r.sim_time_s:.1f} | "
-                  f"{r.sim_time_s - base:+.1f} | {tot['iae']:.2f} | "
-                  f"{cross_track(r.log, args.at):.3f} | {tot['energy']:.3f} |  "
+                  f"{r.sim_time_s - base:+.1f} | {tot['iae']:.2f} | {lo['excursion_m']:.3f} | "
+                  f"{lo['excursion_deg']:.2f} | {rec} | {tot['energy']:.3f} |  "
                   f"({time.perf_counter() - t0:.0f} s)", flush=True)
             if li == 0:
                 paths[i] = r.log[:, 1:3].copy()
