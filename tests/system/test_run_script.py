@@ -156,7 +156,7 @@ def test_six_thrusters_start_the_allocator_and_the_barrier_waits_for_it(tmp_path
     # the barrier saw the allocator's announcement before step 0
     (line,) = [ln for ln in (logs / "plant.log").read_text().splitlines()
                if "graph ready: " in ln][:1]
-    assert "allocator" in line.split("graph ready: ", 1)[1].split(", ")
+    assert "/csad/allocator" in line.split("graph ready: ", 1)[1].split(", ")
     assert (logs / "allocator.log").stat().st_size > 0
     s = json.loads((out / "summary.json").read_text())
     assert s["completed"] is True
