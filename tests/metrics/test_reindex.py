@@ -61,6 +61,7 @@ def _record_ends(data: bytes):
 
 
 @pytest.mark.ros
+@pytest.mark.slow          # a cut at every record of the file, each read by three readers
 def test_reindex_a_bag_cut_anywhere(tmp_path):
     """Every cut a crash can leave (at each record boundary, inside a record, between a
     chunk and its message indexes): reindex keeps every message the stream reader reads and

@@ -17,6 +17,7 @@ import numpy as np
 
 from csad_common.bag import BagError
 from csad_common.cli import user_args
+from csad_model import ssa
 from csad_model.frames import body_to_ned
 from csad_model.timebase import ns_to_s
 
@@ -99,7 +100,7 @@ def plot_runs(runs, out_dir: Path, labels=None):
         idx = np.searchsorted(tt, te, side="right") - 1
         ok = idx >= 0
         err = ve[ok, :3] - tv[idx[ok], :3]
-        err[:, 2] = np.degrees((err[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        err[:, 2] = np.degrees(ssa(err[:, 2]))
         for i, a in enumerate(axs):
             a.plot(_t(te[ok]), err[:, i], lw=0.8, label=lab)
     _finish(plt, fig, axs, "Pose error against the target (estimated pose)",
