@@ -1,4 +1,8 @@
-"""Shared test set-up: every test process gets its own ROS domain and localhost discovery."""
+"""Shared test set-up: every test process gets its own ROS domain and localhost discovery; every
+test says its kind (core / ros / system); the repository's pytest.ini applies also where pytest
+was started from a package (``colcon test`` runs it in src/<pkg>, whose setup.cfg names the
+package's tests)."""
+import configparser
 import os
 from pathlib import Path
 
@@ -16,12 +20,36 @@ if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST":
 
 
 KINDS = ("core", "ros", "system")
+REPO_INI = Path(__file__).resolve().parents[1] / "pytest.ini"
 
 
 def pytest_addoption(parser):
     parser.addini("csad_require_kind", type="bool", default=False,
                   help="fail collection when a test has none of the markers core / ros / "
                        "system (every test file says what kind of test it is)")
+
+
+def _repo_ini() -> dict:
+    """The [pytest] section of the repository's pytest.ini."""
+    cp = configparser.ConfigParser(interpolation=None)
+    cp.read(REPO_INI)
+    return dict(cp["pytest"]) if cp.has_section("pytest") else {}
+
+
+def pytest_configure(config):
+    """Started elsewhere (colcon test: src/<pkg>/setup.cfg): take the markers, the warning
+    filters and csad_require_kind from the repository's pytest.ini, so that it stays the one
+    configuration."""
+    inipath = getattr(config, "inipath", None)
+    require = None
+    if inipath is None or Path(inipath).resolve() != REPO_INI:
+        ini = _repo_ini()
+        for key in ("markers", "filterwarnings"):
+            for line in ini.get(key, "").splitlines():
+                if line.strip():
+                    config.addinivalue_line(key, line.strip())
+        require = ini.get("csad_require_kind", "false").strip().lower() in ("1", "true", "yes")
+    config.stash[_REQUIRE] = config.getini("csad_require_kind") if require is None else require
 
 
 def _unmarked(items):
@@ -37,7 +65,7 @@ def _unmarked(items):
 def pytest_collection_modifyitems(session, config, items):
     files = _unmarked(items)
     config.stash[_UNMARKED] = files
-    if files and config.getini("csad_require_kind"):
+    if files and config.stash[_REQUIRE]:
         listing = "\n".join(f"  {f} ({n} test{'s' if n > 1 else ''})"
                              for f, n in sorted(files.items()))
         raise pytest.UsageError(
@@ -55,6 +83,7 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config):
 
 
 _UNMARKED = pytest.StashKey[dict]()
+_REQUIRE = pytest.StashKey[bool]()
 
 
 @pytest.fixture
