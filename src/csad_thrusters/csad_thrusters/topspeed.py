@@ -19,6 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 import csad_model
+from csad_common.cli import user_args
 
 from .allocation import Allocator
 from .config import AllocatorConfig, LossConfig, ThrusterModelConfig, ThrusterSetConfig
@@ -76,7 +77,7 @@ def fit(lo: float = 0.55, hi: float = 0.70, step: float = 0.0025, dt_s: float = 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="topspeed", description=__doc__.split("\n\n")[0])
     ap.add_argument("--fit", action="store_true", help="scan the loss factor")
-    args, _ = ap.parse_known_args(argv)
+    args = ap.parse_args(user_args(argv))
     names = ("surge m/s", "sway m/s", "yaw deg/s")
     ideal = with_factor(1.0)
     print("largest pure force of the fixed-angle allocation, no losses (N, N, N m):")
