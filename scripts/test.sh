@@ -1,6 +1,14 @@
 #!/usr/bin/env bash
-# Run the whole csad-dp test suite: sets up if needed, isolates ROS (unique ROS_DOMAIN_ID,
-# localhost discovery), type-checks message fields, passes extra arguments to pytest.
+# Run the csad-dp tests: sets up if needed, isolates ROS (unique ROS_DOMAIN_ID, localhost
+# discovery), type-checks message fields, passes extra arguments to pytest.
+#
+#   scripts/test.sh                      everything (what CI runs: .ci/run)
+#   scripts/test.sh -m "not system"      the inner loop: core and in-process ROS tests
+#   scripts/test.sh -m core              no rclpy at all
+#   scripts/test.sh tests/model -q -x    one directory (or file, or file::test)
+#
+# Kinds (pytest.ini): core (no rclpy), ros (in-process rclpy), system (DDS processes, ros2 run,
+# network namespaces, whole runs); slow marks the long ones of any kind.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
