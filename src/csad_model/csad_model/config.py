@@ -7,9 +7,9 @@ A config class declares its fields with :func:`param`::
         sat_m: tuple = param((2.0, 1.5, 1.0), "magnitude limits [X, Y, N] (N, N, N m)", lo=0.0)
 
 :func:`build` turns a flat mapping (dotted keys: what ``csad_common.paramfile`` reads from a
-parameter file, or the node's declared ROS parameters) into an instance and refuses a bad value with a reason. The ROS side
-(``csad_common.params``) declares one ROS parameter per field from the same metadata, so the
-ranges and descriptions exist once. No rclpy here.
+parameter file, or the node's declared ROS parameters) into an instance and refuses a bad value
+with a reason. The ROS side (``csad_common.params``) declares one ROS parameter per field from
+the same metadata, so the ranges and descriptions exist once. No rclpy here.
 """
 from __future__ import annotations
 
