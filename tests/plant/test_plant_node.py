@@ -148,3 +148,24 @@ def test_a_zero_quaternion_fault_reaches_the_pose_message(ros):
     assert q[0.04].w == pytest.approx(1.0, abs=1e-3)
     for n_ in nodes:
         n_.destroy_node()
+
+
+def test_the_barrier_is_public_and_its_timings_are_node_parameters(ros):
+    """A plant alone: the barrier gives up at node.startup_timeout_s (0: at once) and says so;
+    the protocol's timings are declared ROS parameters that refuse out-of-range values."""
+    from csad_plant.node import PlantNode
+    plant = PlantNode(parameter_overrides=[Parameter("node.startup_timeout_s", value=0.0),
+                                           Parameter("node.start_settle_s", value=0.0)])
+    ex = make_executor()
+    ex.add_node(plant)
+    try:
+        assert plant.wait_for_graph(ex) == "timed_out"
+        assert not hasattr(plant, "_wait_for_graph")
+        for name, default in (("node.recorder_wait_max_s", 10.0), ("node.progress_period_s", 10.0),
+                              ("node.realtime_warmup_s", 1.0)):
+            assert plant.get_parameter(name).value == default
+        res = plant.set_parameters([Parameter("node.recorder_wait_max_s", value=-1.0)])
+        assert not res[0].successful
+        assert plant.get_parameter("node.recorder_wait_max_s").value == 10.0
+    finally:
+        plant.destroy_node()

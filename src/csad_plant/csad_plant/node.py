@@ -362,10 +362,6 @@ class PlantNode(Node):
                 ex.spin_once(timeout_sec=ns_to_s(spin_ns))
         return barrier.outcome
 
-    def _wait_for_graph(self, ex):
-        """Deprecated alias of :meth:`wait_for_graph` (kept until every caller moved)."""
-        return self.wait_for_graph(ex)
-
     def lockstep_step(self, ex):
         """One lockstep sample: clock, truth, measurement, wait for the answer, integrate
         (lockstep.SampleHandshake)."""
