@@ -41,6 +41,20 @@ def test_shaft_power_from_the_open_water_laws():
 
 
 @pytest.mark.core
+def test_the_loops_scaled_power_equals_the_function_form():
+    """The core's hot loop uses P(f) = P(1 N) |f|^(3/2); it must equal shaft_power_w."""
+    import random
+    rng = random.Random(17)
+    for _ in range(200):
+        f = [rng.uniform(-0.8, 1.5) for _ in range(6)]
+        m = Metrics()
+        _feed(m, 0, 0.01, f)
+        _feed(m, 1, 0.01, f)
+        want = shaft_power_w(PropellerConfig(), f)
+        assert [e / 0.01 for e in m.thrusters.shaft_energy_j] == pytest.approx(want, rel=1e-12)
+
+
+@pytest.mark.core
 def test_constant_thrust_zero_iadc_and_energy_p_t():
     m, dt = Metrics(), 0.01
     f = (1.2, 0.4, 0.9, -0.5, 0.0, 1.5)

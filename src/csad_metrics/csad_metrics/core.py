@@ -82,12 +82,6 @@ class ThrusterTotals:
     azimuth_iadc_rad: list = field(default_factory=_zeros)
     shaft_energy_j: list = field(default_factory=_zeros)
 
-    def add(self, dthrust, dalpha, denergy):
-        for i in range(N_THRUSTERS):
-            self.thrust_iadc_n[i] += dthrust[i]
-            self.azimuth_iadc_rad[i] += dalpha[i]
-            self.shaft_energy_j[i] += denergy[i]
-
     def as_dict(self) -> dict:
         out = {}
         for k in THRUSTER_KEYS:
@@ -141,6 +135,8 @@ class Metrics:
     _alpha_prev: tuple | None = None
     _power_prev: list | None = None
     _t_thr_prev: float | None = None
+    _p1: tuple = ()
+    _p1_for: PropellerConfig | None = None
 
     def update(self, t_s: float, eta_ned, nu_body, eta_ref, tau_body, leg: int = 0, *,
                thrust_n=None, alpha_rad=None) -> float:
@@ -178,31 +174,55 @@ class Metrics:
             self.update_thrusters(t_s, thrust_n, alpha_rad, leg)
         return e
 
+    def _power_at_1n(self) -> tuple:
+        """P_i(1 N) from the propeller's own functions (shaft_power_w), for the hot loop."""
+        if self._p1_for is not self.propeller:
+            self._p1 = tuple(shaft_power_w(self.propeller, (1.0,) * N_THRUSTERS))
+            self._p1_for = self.propeller
+        return self._p1
+
     def update_thrusters(self, t_s: float, thrust_n, alpha_rad, leg: int = 0):
         """The per-thruster figures (module docstring) for the command of the tick at ``t_s``:
         IADC of thrust and azimuth from the previous command, shaft energy of the previous
         command held until ``t_s``. A bad command (not six, non-finite) raises ValueError and
-        changes nothing."""
-        _check_thrusters(thrust_n, alpha_rad)
-        thrust = tuple(float(x) for x in thrust_n)
-        alpha = tuple(float(x) for x in alpha_rad)
-        power = shaft_power_w(self.propeller, thrust)
-        if self.thrusters is None:
-            self.thrusters = ThrusterTotals()
-        leg_tot = self.thruster_legs.get(int(leg))
+        changes nothing.
+
+        Shaft power in the loop is P_i(f) = P_i(1 N) |f|^(3/2): P = 2 pi K_Q rho D^5 |n|^3 and
+        |n| = (|f| / (K_T rho D^4))^(1/2), so P scales as |f|^(3/2); P_i(1 N) comes from
+        :func:`shaft_power_w` (the thrusters' functions) and a test holds the two forms equal.
+        Written so because the twin calls this at every tick (about 8 times cheaper)."""
+        if len(thrust_n) != N_THRUSTERS or len(alpha_rad) != N_THRUSTERS:
+            _check_thrusters(thrust_n, alpha_rad)
+        if not math.isfinite(sum(thrust_n) + sum(alpha_rad)):    # inf or nan anywhere
+            _check_thrusters(thrust_n, alpha_rad)
+        p1 = self._power_at_1n()
+        power = [p1[i] * abs(thrust_n[i]) ** 1.5 for i in range(N_THRUSTERS)]
+        tot = self.thrusters
+        if tot is None:
+            tot = self.thrusters = ThrusterTotals()
+        leg_tot = self.thruster_legs.get(leg)
         if leg_tot is None:
             leg_tot = self.thruster_legs[int(leg)] = ThrusterTotals()
         if self._t_thr_prev is not None:
             dt = t_s - self._t_thr_prev
             if dt > 0.0:
                 tp, ap, pp = self._thrust_prev, self._alpha_prev, self._power_prev
-                dth = [abs(thrust[i] - tp[i]) for i in range(N_THRUSTERS)]
-                dal = [abs(ssa(alpha[i] - ap[i])) for i in range(N_THRUSTERS)]
-                den = [pp[i] * dt for i in range(N_THRUSTERS)]
-                self.thrusters.add(dth, dal, den)
-                leg_tot.add(dth, dal, den)
+                same_alpha = tuple(alpha_rad) == ap
+                for i in range(N_THRUSTERS):
+                    dth = abs(thrust_n[i] - tp[i])
+                    den = pp[i] * dt
+                    tot.thrust_iadc_n[i] += dth
+                    tot.shaft_energy_j[i] += den
+                    leg_tot.thrust_iadc_n[i] += dth
+                    leg_tot.shaft_energy_j[i] += den
+                    if not same_alpha:
+                        dal = abs(ssa(float(alpha_rad[i]) - ap[i]))
+                        tot.azimuth_iadc_rad[i] += dal
+                        leg_tot.azimuth_iadc_rad[i] += dal
         self._t_thr_prev = t_s
-        self._thrust_prev, self._alpha_prev, self._power_prev = thrust, alpha, power
+        self._thrust_prev = tuple(thrust_n)
+        self._alpha_prev = tuple(alpha_rad)
+        self._power_prev = power
 
     def vector(self, leg: int) -> list[float]:
         """The live metrics, in the order of LABELS (then THRUSTER_LABELS with thrusters)."""
