@@ -1,50 +1,66 @@
-"""What the Foxglove bridge (``ros2 run csad_metrics live``) costs the graph: its own CPU, the
-lockstep real-time factor and the real-time loop's p99 latency, each without and with a bridge
-that an app watches on every channel (the worst case: the bridge subscribes a ROS topic only
-while a client watches its channel, so an idle bridge costs less).
+"""What the Foxglove bridge (``ros2 run csad_metrics live``) costs the graph, in three modes
+run interleaved (A/B/C, the order rotated each repetition, so a machine whose load drifts
+weighs on every mode alike):
 
-- lockstep: scripts/run_4corner.sh (every node a process, the recorder too; lab2, L1 + MRS) on a
-  ``--size`` m square, runs alternating without / with the bridge (``--reps`` each); the
-  real-time factor of the plant's last progress line, the bridge's CPU from /proc (an in-process
-  graph is no baseline: its topics have no reader in another process until the bridge comes);
+- ``none``: no bridge;
+- ``idle``: a bridge, no app connected (the common case during a run: it then has no reader in
+  the graph at all);
+- ``watched``: a bridge and an app (tests/live/fgclient.py, a separate process) subscribed to
+  every channel (the worst case).
+
+Figures:
+
+- lockstep: scripts/run_4corner.sh (every node a process, the recorder too; lab2, L1 + MRS) on
+  a ``--size`` m square, through bench_lockstep.run_4corner (the one run-and-parse loop); the
+  real-time factor between the plant's first and last progress lines (from their log stamps:
+  the start-up, when the bridge starts too, left out), the bridge's CPU from /proc;
 - real time: benchmarks/bench_realtime.py (plant on the wall clock, nodes through ``ros2 run``)
-  for ``--rt-s`` seconds without and with the bridge; its latency p99 (capture sample -> applied
-  force) and loop period p99.
+  for ``--rt-s`` seconds per mode; its latency p99 (capture sample -> applied force) and loop
+  period p99;
+- publish: the CPU one more reader (the bridge, watched) costs a publishing process per
+  publication (CPU time: less sensitive to a loaded machine than the wall-clock figures).
 
-- the CPU one more reader (the bridge, watched) costs a publishing process per publication
-  (CPU time: less sensitive to a loaded machine than the wall-clock figures above).
-
-The watching app is a separate process (tests/live/fgclient.py) subscribed to every channel.
-Run: python benchmarks/bench_live.py [--size 0.5] [--reps 1] [--rt-s 30]
+Medians over the repetitions with [min, max]; the load average is printed before and after:
+on a shared machine the spread is the honest part of the figure.
+Run: python benchmarks/bench_live.py [--size 0.5] [--reps 1] [--rt-s 20]
+        [--modes none,idle,watched] [--skip-lockstep] [--skip-realtime] [--skip-publish]
 """
 import argparse
 import os
 import re
 import signal
+import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from bench_lockstep import HZ, run_4corner  # noqa: E402 - the one run-and-parse loop
+
+MODES = ("none", "idle", "watched")
 ap = argparse.ArgumentParser()
 ap.add_argument("--size", type=float, default=0.5, help="square side of the lockstep runs (m)")
-ap.add_argument("--reps", type=int, default=1,
-                help="lockstep runs without and with, each (0: none)")
-ap.add_argument("--rt-s", type=float, default=30.0, help="seconds of each real-time run")
+ap.add_argument("--reps", type=int, default=1, help="repetitions of every mode")
+ap.add_argument("--rt-s", type=float, default=20.0, help="seconds of each real-time run")
+ap.add_argument("--modes", default=",".join(MODES), help="comma-separated, of " + ", ".join(MODES))
+ap.add_argument("--skip-lockstep", action="store_true")
 ap.add_argument("--skip-realtime", action="store_true")
+ap.add_argument("--skip-publish", action="store_true")
 args = ap.parse_args()
-os.environ.setdefault("ROS_DOMAIN_ID", "231")            # outside the test suites' domains
+modes = [m for m in args.modes.split(",") if m]
+if not modes or any(m not in MODES for m in modes):
+    raise SystemExit(f"--modes: expected some of {', '.join(MODES)}, got {args.modes!r}")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-HZ = os.sysconf("SC_CLK_TCK")
+BASE_DOMAIN = os.environ.get("ROS_DOMAIN_ID", "231")     # outside the test suites' domains
 
 WATCH = f"""
-import sys, time
+import sys
 sys.path.insert(0, {str(ROOT / 'tests' / 'live')!r})
 from fgclient import FoxgloveClient
 c = FoxgloveClient(int(sys.argv[1]))
 subs = set()
-n = 0
 while True:
     for t in list(c.channels):
         if t not in subs:
@@ -54,7 +70,7 @@ while True:
     except Exception:
         break
     for v in c.data.values():
-        n += len(v); del v[:]
+        del v[:]
 """
 
 
@@ -74,10 +90,13 @@ def cpu_of_group(pgid):
 
 
 class Bridge:
-    def __init__(self):
+    """The bridge on domain ``domain``, an app watching every channel when ``watch``."""
+
+    def __init__(self, domain: str, watch: bool):
+        env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
         self.proc = subprocess.Popen(["ros2", "run", "csad_metrics", "live", "--port", "0"],
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                     text=True, start_new_session=True)
+                                     text=True, start_new_session=True, env=env)
         line = self.proc.stdout.readline()
         m = re.match(r"live: ws://127\.0\.0\.1:(\d+) ", line)
         if not m:
@@ -85,123 +104,143 @@ class Bridge:
         self.port = int(m.group(1))
         self.watch = subprocess.Popen([sys.executable, "-c", WATCH, str(self.port)],
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                                      start_new_session=True)
-        self.cpu0 = cpu_of_group(self.proc.pid)
+                                      start_new_session=True) if watch else None
+        self.t0, self.cpu0 = time.monotonic(), cpu_of_group(self.proc.pid)
 
-    def cpu(self):
-        return cpu_of_group(self.proc.pid) - self.cpu0
-
-    def app_cpu(self):
-        return cpu_of_group(self.watch.pid)
+    def share(self):
+        """The bridge's CPU since its address line, in % of a core."""
+        return (cpu_of_group(self.proc.pid) - self.cpu0) / (time.monotonic() - self.t0) * 100
 
     def stop(self):
-        cpu = self.cpu()
-        for p in (self.watch, self.proc):
+        share = self.share()
+        procs = [p for p in (self.watch, self.proc) if p is not None]
+        for p in procs:
             try:
                 os.killpg(p.pid, signal.SIGINT)
             except ProcessLookupError:
                 pass
-        for p in (self.watch, self.proc):
+        for p in procs:
             try:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
-        return cpu
+        return share
 
 
-def lockstep_run(with_bridge: bool):
-    """One scripts/run_4corner.sh run (every node a process, lockstep, with the recorder) on a
-    square of ``--size`` m; with the bridge: started on the run's domain as soon as the script
-    names it, an app watching every channel. Returns (real-time factor, bridge CPU s, wall s,
-    app CPU s)."""
-    import json
-    import tempfile
-    import yaml
-    tmp = Path(tempfile.mkdtemp())
-    prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
-    prof["/**/guidance"]["ros__parameters"]["size_m"] = args.size
-    (tmp / "profile.yaml").write_text(yaml.safe_dump(prof))
-    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
-    proc = subprocess.Popen(["bash", str(ROOT / "scripts/run_4corner.sh"), "--profile",
-                             str(tmp / "profile.yaml"), "--out", str(tmp / "run"),
-                             "--no-plots"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, env=env)
-    bridge = None
-    lines = []
-    for line in proc.stdout:
-        lines.append(line)
+def spread(xs):
+    """'median [min, max]' of a list."""
+    return (f"{statistics.median(xs):6.2f} [{min(xs):.2f}, {max(xs):.2f}]" if xs
+            else "     -")
+
+
+def rotated(rep):
+    return modes[rep % len(modes):] + modes[:rep % len(modes)]
+
+
+def lockstep_run(mode):
+    """One run_4corner run; the bridge (and app) started as soon as the script names its
+    domain. Returns (steady real-time factor, the graph's CPU per step in us (its node
+    processes, sampled just before completion: CPU time, less sensitive to the machine's load
+    than the factor), bridge CPU % of a core or None)."""
+    state = {"bridge": None}
+
+    def on_line(line):
         m = re.search(r", domain (\d+)$", line.strip())
-        if m and with_bridge and bridge is None:
-            os.environ["ROS_DOMAIN_ID"] = m.group(1)
-            bridge = Bridge()
-    proc.wait()
-    cpu = app = 0.0
-    if bridge is not None:
-        app = bridge.app_cpu()
-        cpu = bridge.stop()
-    if proc.returncode != 0:
-        raise SystemExit("run_4corner failed:\n" + "".join(lines[-30:]))
-    if with_bridge and bridge is None:
+        if m and mode != "none" and state["bridge"] is None:
+            state["bridge"] = Bridge(m.group(1), watch=(mode == "watched"))
+    env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
+    try:
+        r = run_4corner(args.size, on_line=on_line, env=env)
+    finally:
+        share = state["bridge"].stop() if state["bridge"] is not None else None
+    if mode != "none" and share is None:
         raise SystemExit("run_4corner printed no domain line")
-    summary = json.loads((tmp / "run" / "summary.json").read_text())
-    plant_log = (tmp / "run" / "logs" / "plant.log").read_text()
-    rtf = [float(x) for x in re.findall(r"real-time factor ([\d.]+)x", plant_log)]
-    t_end = summary["t_end_s"]
-    wall = t_end / rtf[-1] if rtf else float("nan")
-    return (rtf[-1] if rtf else float("nan")), cpu, wall, app
+    return r["steady_rtf"], sum(r["node_cpu_s"].values()) / r["steps"] * 1e6, share
 
 
-print(f"load average before: {os.getloadavg()[0]:.1f} (2 cores)")
-res = {False: [], True: []}
-if args.reps:
-    print(f"lockstep, scripts/run_4corner.sh on a {args.size:g} m square, runs alternating:")
-for rep in range(args.reps):
-    for wb in (False, True):
-        rtf, cpu, wall, app = lockstep_run(wb)
-        res[wb].append(rtf)
-        print(f"  {'with' if wb else 'without':7s} the bridge: real-time factor {rtf:5.2f}x "
-              f"(plant's last progress line, about {wall:.0f} s of run)"
-              + (f"; bridge CPU {cpu:.1f} s (start to end, {cpu / wall * 100:.0f} % of a core); "
-                 f"the watching app {app:.1f} s" if wb else ""), flush=True)
-mean = {k: sum(v) / len(v) for k, v in res.items() if v}
-if args.reps:
-    print(f"  mean real-time factor: without {mean[False]:.2f}x, with {mean[True]:.2f}x: "
-      f"{(mean[True] / mean[False] - 1) * 100:+.1f} %")
-
-if not args.skip_realtime:
-    def realtime(with_bridge):
-        bridge = Bridge() if with_bridge else None
+def realtime_run(mode):
+    """bench_realtime.py for --rt-s s. Returns (latency p99 ms, loop period p99 ms, bridge CPU
+    % of a core or None)."""
+    bridge = Bridge(BASE_DOMAIN, watch=(mode == "watched")) if mode != "none" else None
+    try:
         out = subprocess.run([sys.executable, str(ROOT / "benchmarks/bench_realtime.py"),
                               "--seconds", str(args.rt_s)], capture_output=True, text=True,
-                             env=dict(os.environ))
-        cpu = bridge.stop() if bridge else 0.0
-        text = out.stdout
-        lat = re.search(r"applied force: p50 ([\d.]+) ms, p99 ([\d.]+) ms", text)
-        per = re.search(r"loop period: p50 ([\d.]+) ms, p99 ([\d.]+) ms", text)
-        if not lat or not per:
-            raise SystemExit(f"bench_realtime failed:\n{text[-2000:]}\n{out.stderr[-2000:]}")
-        return float(lat.group(2)), float(per.group(2)), cpu
+                             env=dict(os.environ, ROS_DOMAIN_ID=BASE_DOMAIN))
+    finally:
+        share = bridge.stop() if bridge else None
+    lat = re.search(r"applied force: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
+    per = re.search(r"loop period: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
+    if not lat or not per:
+        raise SystemExit(f"bench_realtime failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
+    return float(lat.group(2)), float(per.group(2)), share
 
-    print(f"\nreal time (benchmarks/bench_realtime.py, {args.rt_s:g} s each):")
-    rows = {}
-    for wb in (False, True):
-        p99, per99, cpu = realtime(wb)
-        rows[wb] = p99
-        print(f"  {'with' if wb else 'without':7s} the bridge: latency p99 {p99:.2f} ms, loop "
-              f"period p99 {per99:.2f} ms" + (f", bridge CPU {cpu / (args.rt_s + 6) * 100:.0f} % "
-                                                f"of a core" if wb else ""), flush=True)
-    print(f"  latency p99 difference: {rows[True] - rows[False]:+.2f} ms")
 
-# ---------------------------------------------------------------------------------------------
-# What one more reader (the bridge, watched) costs a publisher: CPU time of the publishing
-# process per publication (less sensitive to a loaded machine than wall-clock figures). Base:
-# one subscriber in another process, as every topic of a run has (the recorder, the metrics).
-import rclpy  # noqa: E402
-from geometry_msgs.msg import WrenchStamped  # noqa: E402
+def load():
+    return f"load average {os.getloadavg()[0]:.1f} (2 cores)"
 
-from csad_common.qos import DATA  # noqa: E402
 
-SUB = """
+print(f"bench_live: modes {', '.join(modes)}, {args.reps} repetition(s), interleaved; {load()}")
+if not args.skip_lockstep:
+    print(f"\nlockstep, scripts/run_4corner.sh on a {args.size:g} m square (real-time factor "
+          "after the first 10 s simulated):")
+    rtf = {m: [] for m in modes}
+    cpu = {m: [] for m in modes}
+    step = {m: [] for m in modes}
+    for rep in range(args.reps):
+        for mode in rotated(rep):
+            f, us, share = lockstep_run(mode)
+            rtf[mode].append(f)
+            step[mode].append(us)
+            if share is not None:
+                cpu[mode].append(share)
+            print(f"  {mode:8s} real-time factor {f:5.2f}x, graph CPU {us:5.0f} us/step" +
+                  (f", bridge CPU {share:4.1f} % of a core" if share is not None else "") +
+                  f"; {load()}", flush=True)
+    print("  median [min, max]:")
+    for mode in modes:
+        rel = ""
+        if "none" in modes and mode != "none" and rtf[mode]:
+            rel = (f"  {(statistics.median(rtf[mode]) / statistics.median(rtf['none']) - 1) * 100:+5.1f} "
+                   "% against none")
+        print(f"    {mode:8s} real-time factor {spread(rtf[mode])}x{rel}; graph CPU "
+              f"{spread(step[mode])} us/step"
+              + (f"; bridge CPU {spread(cpu[mode])} % of a core" if cpu[mode] else ""))
+
+if not args.skip_realtime:
+    print(f"\nreal time (benchmarks/bench_realtime.py, {args.rt_s:g} s per run):")
+    lat = {m: [] for m in modes}
+    per = {m: [] for m in modes}
+    cpu = {m: [] for m in modes}
+    for rep in range(args.reps):
+        for mode in rotated(rep):
+            p99, per99, share = realtime_run(mode)
+            lat[mode].append(p99)
+            per[mode].append(per99)
+            if share is not None:
+                cpu[mode].append(share)
+            print(f"  {mode:8s} latency p99 {p99:.2f} ms, loop period p99 {per99:.2f} ms" +
+                  (f", bridge CPU {share:4.1f} % of a core" if share is not None else "") +
+                  f"; {load()}", flush=True)
+    print("  median [min, max]:")
+    for mode in modes:
+        rel = ""
+        if "none" in modes and mode != "none" and lat[mode]:
+            rel = (f"  {statistics.median(lat[mode]) - statistics.median(lat['none']):+.2f} ms "
+                   "against none")
+        print(f"    {mode:8s} latency p99 {spread(lat[mode])} ms{rel}; loop period p99 "
+              f"{spread(per[mode])} ms"
+              + (f"; bridge CPU {spread(cpu[mode])} % of a core" if cpu[mode] else ""))
+
+if not args.skip_publish:
+    # What one more reader (the bridge, watched) costs a publisher: CPU time of the publishing
+    # process per publication. Base: one subscriber in another process, as every topic of a
+    # run has (the recorder, the metrics).
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+
+    from csad_common.qos import DATA
+
+    SUB = """
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from csad_common.qos import DATA
@@ -213,45 +252,45 @@ try:
 except Exception:
     pass
 """
-os.environ["ROS_DOMAIN_ID"] = "231"
-rclpy.init()
-node = rclpy.create_node("bench_live_pub")
-pub = node.create_publisher(WrenchStamped, "/bench_live/x", DATA)
-sub = subprocess.Popen([sys.executable, "-c", SUB], stderr=subprocess.DEVNULL,
-                       start_new_session=True)
-while pub.get_subscription_count() < 1:
-    rclpy.spin_once(node, timeout_sec=0.1)
-n_msgs, period = 2000, 0.002
-m = WrenchStamped()
+    os.environ["ROS_DOMAIN_ID"] = BASE_DOMAIN
+    rclpy.init()
+    node = rclpy.create_node("bench_live_pub")
+    pub = node.create_publisher(WrenchStamped, "/bench_live/x", DATA)
+    sub = subprocess.Popen([sys.executable, "-c", SUB], stderr=subprocess.DEVNULL,
+                           start_new_session=True)
+    while pub.get_subscription_count() < 1:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    n_msgs, period = 2000, 0.002
+    m = WrenchStamped()
 
+    def per_publish():
+        c0 = time.process_time()
+        for _ in range(n_msgs):
+            time.sleep(period)
+        idle = time.process_time() - c0
+        c0 = time.process_time()
+        for _ in range(n_msgs):
+            pub.publish(m)
+            time.sleep(period)
+        return (time.process_time() - c0 - idle) / n_msgs
 
-def per_publish():
-    c0 = time.process_time()
-    for _ in range(n_msgs):
-        time.sleep(period)
-    idle = time.process_time() - c0
-    c0 = time.process_time()
-    for _ in range(n_msgs):
-        pub.publish(m)
-        time.sleep(period)
-    return (time.process_time() - c0 - idle) / n_msgs
-
-
-print(f"\none publish of a WrenchStamped ({n_msgs} at 500 Hz), CPU of the publishing process:")
-base = per_publish()
-print(f"  one subscriber process:            {base * 1e6:5.0f} us")
-bridge = Bridge()
-while pub.get_subscription_count() < 2:
-    rclpy.spin_once(node, timeout_sec=0.1)
-time.sleep(1.0)
-with_b = per_publish()
-bcpu = bridge.stop()
-print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us ({(with_b - base) * 1e6:+.0f} us; "
-      f"bridge CPU {bcpu / (2 * n_msgs * period + 2) * 100:.0f} % of a core)")
-print(f"  a lockstep step makes about 8 publications, the real-time chain sample -> estimate -> "
-      f"force 3: about {(with_b - base) * 8 * 1e6:+.0f} us of CPU per step, "
-      f"{(with_b - base) * 3 * 1e3:+.3f} ms on the latency path")
-os.killpg(sub.pid, signal.SIGTERM)
-sub.wait()
-node.destroy_node()
-rclpy.try_shutdown()
+    print(f"\none publish of a WrenchStamped ({n_msgs} at 500 Hz), CPU of the publishing "
+          "process:")
+    base = per_publish()
+    print(f"  one subscriber process:            {base * 1e6:5.0f} us")
+    bridge = Bridge(BASE_DOMAIN, watch=True)
+    while pub.get_subscription_count() < 2:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    time.sleep(1.0)
+    with_b = per_publish()
+    share = bridge.stop()
+    print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us "
+          f"({(with_b - base) * 1e6:+.0f} us; bridge CPU {share:.1f} % of a core)")
+    print(f"  a lockstep step makes about 8 publications, the real-time chain sample -> "
+          f"estimate -> force 3: about {(with_b - base) * 8 * 1e6:+.0f} us of CPU per step, "
+          f"{(with_b - base) * 3 * 1e3:+.3f} ms on the latency path")
+    os.killpg(sub.pid, signal.SIGTERM)
+    sub.wait()
+    node.destroy_node()
+    rclpy.try_shutdown()
+print(f"\n{load()}")

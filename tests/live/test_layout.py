@@ -4,6 +4,9 @@ run's bag (a short run of the graph with the recorder, lab2 with L1 and MRS), wi
 fields its plots name present in the topic's type."""
 import json
 import re
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -103,6 +106,41 @@ def test_layout_is_the_apps_format_and_lays_out_every_panel():
     assert three["followTf"] == "map_ned" and core.SCENE_TOPIC in three["topics"]
 
 
+#: What the 3D panel's per-topic settings may say of a pose-like ROS topic ("type": how a pose
+#: is drawn), and the ROS types those settings apply to (their own, not the app's, list: what
+#: the app does with them is unproven here, no GUI).
+POSE_DISPLAYS = {"arrow", "axis"}
+POSE_TYPES = {"geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/PoseWithCovarianceStamped",
+              "nav_msgs/msg/Odometry"}
+
+
+@pytest.mark.core
+def test_the_shipped_layout_is_what_make_layout_writes(tmp_path):
+    """csad_dp.json is generated: a hand edit that make_layout.py does not make is lost at the
+    next generation, so the two must agree."""
+    shutil.copy(PATH.with_name("make_layout.py"), tmp_path / "make_layout.py")
+    subprocess.run([sys.executable, str(tmp_path / "make_layout.py")], check=True, timeout=60)
+    assert json.loads((tmp_path / "csad_dp.json").read_text()) == _layout()
+
+
+@pytest.mark.core
+def test_3d_topic_settings_and_plot_paths_are_well_formed():
+    doc = _layout()
+    three = doc["configById"]["3D!csad_map"]
+    assert isinstance(three["topics"], dict)
+    for topic, settings in three["topics"].items():
+        assert topic.startswith("/") and settings.get("visible") in (True, False), topic
+        if "type" in settings:
+            assert settings["type"] in POSE_DISPLAYS, (topic, settings["type"])
+    for pid, cfg in doc["configById"].items():
+        if pid.startswith("Plot!"):
+            assert cfg["paths"], pid
+            for s in cfg["paths"]:
+                assert re.fullmatch(r"/[\w/]+(\.\w+(\[\d+\])?)+", s["value"]), s["value"]
+                assert s["timestampMethod"] in ("receiveTime", "headerStamp"), s
+                assert s.get("label"), s
+
+
 @pytest.mark.ros
 def test_every_topic_the_layout_names_is_in_a_default_runs_bag(ros, tmp_path):
     from csad_metrics.record import Recorder
@@ -129,6 +167,10 @@ def test_every_topic_the_layout_names_is_in_a_default_runs_bag(ros, tmp_path):
     for want in ("/csad/state/estimate", "/csad/guidance/target", "/csad/control/tau",
                  "/csad/control/tau_desired", "/csad/metrics", "/diagnostics"):
         assert want in named, f"the layout shows nothing of {want}"
+    three = _layout()["configById"]["3D!csad_map"]["topics"]
+    for topic, settings in three.items():
+        if "type" in settings:                         # drawn as a pose: a pose-like type
+            assert bag.get(topic) in POSE_TYPES, (topic, bag.get(topic))
     for topic, paths in named.items():
         if topic in core.BRIDGE_TOPICS:
             continue                                   # the bridge's own scene

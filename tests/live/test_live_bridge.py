@@ -19,6 +19,7 @@ from csad_metrics.live import READER_NODE
 
 from livegraph import BridgeProcess, SteppingGraph
 from fgclient import FoxgloveClient
+from test_layout import _layout, _named
 
 # the bridge is a `ros2 run` process on DDS beside an in-process graph: a system test
 pytestmark = pytest.mark.system
@@ -77,6 +78,14 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
             assert ch["schema"] == msgdefs.definition(types[0]), topic
         scene = client.channels[core.SCENE_TOPIC]
         assert scene["schemaName"] == "foxglove.SceneUpdate"
+        # the shipped layout's topics are all served live, with the graph's types
+        named, scripts = _named(_layout())
+        for topic in named:
+            if topic in scripts:
+                continue                             # computed in the app
+            assert topic in client.channels, f"the layout's {topic} is not served"
+            if topic not in core.BRIDGE_TOPICS:
+                assert client.channels[topic]["schemaName"] == graph_topics[topic][0], topic
 
         # a topic is subscribed in ROS only while the app watches its channel
         def bridge_readers(topic):
@@ -168,6 +177,9 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         # services: guidance stop / start through the app
         client.wait(lambda: {f"/csad/guidance/{s}" for s in ("start", "stop", "reset")}
                     <= set(client.services), 20, "guidance services")
+        for pid, cfg in _layout()["configById"].items():    # the layout's buttons
+            if pid.startswith("CallService!"):
+                assert client.services[cfg["serviceName"]]["type"] == "std_srvs/srv/Trigger"
         svc = client.services["/csad/guidance/stop"]
         assert svc["type"] == "std_srvs/srv/Trigger"
         enc, payload = client.call_service("/csad/guidance/stop",
