@@ -4,6 +4,7 @@ was started from a package (``colcon test`` runs it in src/<pkg>, whose setup.cf
 package's tests)."""
 import configparser
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -49,6 +50,8 @@ def pytest_configure(config):
                 if line.strip():
                     config.addinivalue_line(key, line.strip())
         require = ini.get("csad_require_kind", "false").strip().lower() in ("1", "true", "yes")
+        if any(o.startswith("csad_require_kind=") for o in config.option.override_ini or ()):
+            require = None                  # -o csad_require_kind=... on the command line
     config.stash[_REQUIRE] = config.getini("csad_require_kind") if require is None else require
 
 
@@ -62,8 +65,9 @@ def _unmarked(items):
     return files
 
 
-def pytest_collection_modifyitems(session, config, items):
-    files = _unmarked(items)
+def pytest_collection_finish(session):
+    config = session.config
+    files = _unmarked(session.items)
     config.stash[_UNMARKED] = files
     if files and config.stash[_REQUIRE]:
         listing = "\n".join(f"  {f} ({n} test{'s' if n > 1 else ''})"
@@ -74,16 +78,37 @@ def pytest_collection_modifyitems(session, config, items):
             "the tests one by one where a file mixes kinds:\n" + listing)
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    """A ``core`` test leaves rclpy uninitialised (core means no rclpy): one that returns with
+    the default context up is noted (and fails with csad_require_kind)."""
+    outcome = yield
+    if item.get_closest_marker("core") is None or "rclpy" not in sys.modules:
+        return
+    rclpy = sys.modules["rclpy"]
+    if getattr(rclpy, "ok", None) and rclpy.ok():
+        rclpy.try_shutdown()
+        item.config.stash.setdefault(_CORE_WITH_ROS, []).append(item.nodeid)
+        if item.config.stash[_REQUIRE] and outcome.excinfo is None:
+            pytest.fail("a core test initialised rclpy (mark it ros, or keep ROS out of it)",
+                        pytrace=False)
+
+
 def pytest_terminal_summary(terminalreporter, exitstatus, config):
     files = config.stash.get(_UNMARKED, {})
     if files:
         terminalreporter.write_line(
             f"note: {sum(files.values())} tests in {len(files)} files have no kind marker "
             f"(core/ros/system): {', '.join(sorted(files))}")
+    rosy = config.stash.get(_CORE_WITH_ROS, [])
+    if rosy:
+        terminalreporter.write_line(
+            f"note: {len(rosy)} core tests initialised rclpy: {', '.join(rosy[:10])}")
 
 
 _UNMARKED = pytest.StashKey[dict]()
 _REQUIRE = pytest.StashKey[bool]()
+_CORE_WITH_ROS = pytest.StashKey[list]()
 
 
 @pytest.fixture
