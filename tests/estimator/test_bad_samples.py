@@ -14,6 +14,8 @@ from csad_model import ssa
 from csad_model.config import build
 from csad_model.frames import quat_to_yaw, yaw_to_quat
 
+pytestmark = pytest.mark.core
+
 ROOT = Path(__file__).resolve().parents[2]
 KINDS = ["thesis", "observer"]
 
@@ -109,7 +111,7 @@ def test_huge_but_finite_values_are_refused_and_never_published(kind):
     arr = np.array([(*a, *b) for a, b in outs])
     assert np.all(np.isfinite(arr))
     assert np.all(np.abs(arr[:, 0] - 1.0) < 0.01) and np.all(np.abs(arr[:, 1] - 2.0) < 0.01)
-    assert math.isfinite(est.var_ema) and not est.var_failed
+    assert math.isfinite(est.variance.ema) and not est.variance.failed
     assert est.counters.jumps_accepted == 0
 
 

@@ -15,6 +15,8 @@ from csad_model.config import ConfigError, build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant
 
+pytestmark = pytest.mark.core
+
 LOGS = sorted(glob.glob(str(Path(__file__).resolve().parents[3] / "shared/data/mclab_2017/*.tsv")))
 FAULTS = {"freeze_rate": 0.1, "freeze_min_s": 0.2, "freeze_max_s": 3.0, "jump_rate": 0.1,
           "jump_size_m": 0.02, "scripted": [3, 20.0, 0.5, 0.0]}

@@ -13,6 +13,8 @@ from csad_model.config import build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant
 
+pytestmark = pytest.mark.core
+
 LOGS = sorted(glob.glob(str(Path(__file__).resolve().parents[3] / "shared/data/mclab_2017/*.tsv")))
 
 

@@ -15,8 +15,11 @@ from csad_common.diagnostics import values_of
 from csad_common.msgs import ns_to_stamp, pose_msg, stamp_to_ns
 from csad_common.qos import DATA, DIAG
 from csad_common.spin import make_executor
+from rosutil import spin_until
 
 pytestmark = pytest.mark.ros
+#: the deadline of every wait on a condition (s): generous, the machine may be loaded
+WAIT_S = 20.0
 
 
 def _setup(extra=()):
@@ -35,13 +38,6 @@ def _setup(extra=()):
     return est, drv, ex, got, diags
 
 
-def _spin_until(ex, cond, timeout_s=20.0):
-    t_end = time.monotonic() + timeout_s
-    while not cond() and time.monotonic() < t_end:
-        ex.spin_once(timeout_sec=0.02)
-    return cond()
-
-
 def _stream(ex, drv, pub, n, offset_ns=0, period_s=0.01):
     """n poses of a ship moving north at 0.1 m/s, stamped now + offset_ns, at about 100 Hz."""
     for k in range(n):
@@ -55,65 +51,65 @@ def _stream(ex, drv, pub, n, offset_ns=0, period_s=0.01):
 def test_a_best_effort_driver_drives_the_estimator(ros):
     est, drv, ex, got, diags = _setup()
     pub = drv.create_publisher(PoseStamped, "qualisys/pose", qos_profile_sensor_data)
-    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
     _stream(ex, drv, pub, 150)
-    assert _spin_until(ex, lambda: len(got) >= 100)
+    assert spin_until(ex, lambda: len(got) >= 100, WAIT_S)
     # every sample new: 100 Hz learned; the learning mode was reported at the start
     assert est.core.learner.rate_hz == pytest.approx(100.0)
-    assert _spin_until(ex, lambda: any(values_of(d)["mode"] == "normal" for d in diags))
+    assert spin_until(ex, lambda: any(values_of(d)["mode"] == "normal" for d in diags), WAIT_S)
 
 
 def test_a_future_stamp_is_refused_and_control_goes_on(ros):
     est, drv, ex, got, diags = _setup()
     pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
-    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
     _stream(ex, drv, pub, 30)
     now = drv.get_clock().now().nanoseconds
     future = now + 10_000_000_000
     pub.publish(pose_msg((0.03, 0.0, 0.2), ns_to_stamp(future)))
     _stream(ex, drv, pub, 30)
-    assert _spin_until(ex, lambda: len(got) >= 55)
+    assert spin_until(ex, lambda: len(got) >= 55, WAIT_S)
     assert future not in got and est.refused_future == 1
     assert max(got) < future - 5_000_000_000          # the later true samples were estimated
-    assert _spin_until(ex, lambda: any(values_of(d).get("refused_future_stamp") == "1"
-                                       for d in diags))
+    assert spin_until(ex, lambda: any(values_of(d).get("refused_future_stamp") == "1"
+                                       for d in diags), WAIT_S)
 
 
 def test_stale_poses_of_a_flood_are_dropped_and_reported_as_overload(ros):
     est, drv, ex, got, diags = _setup([Parameter("node.max_age_s", value=0.5)])
     pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
-    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
     _stream(ex, drv, pub, 20, offset_ns=-2_000_000_000, period_s=0.0)   # 2 s old on arrival
     # a burst into a depth of 10: DDS keeps the newest, the node drops what is stale
-    assert _spin_until(ex, lambda: est.dropped_old >= 10)
-    _spin_until(ex, lambda: False, timeout_s=0.3)
+    assert spin_until(ex, lambda: est.dropped_old >= 10, WAIT_S)
+    spin_until(ex, lambda: False, timeout_s=0.3)
     assert got == [] and est.core.counters.samples == 0
     n = est.dropped_old
-    assert _spin_until(ex, lambda: any(f"overload: {n} poses older than 0.5 s dropped"
-                                       in d.message for d in diags))
+    assert spin_until(ex, lambda: any(f"overload: {n} poses older than 0.5 s dropped"
+                                       in d.message for d in diags), WAIT_S)
     assert all(d.level >= b"\x01" for d in diags if "overload" in d.message)
     _stream(ex, drv, pub, 20)
-    assert _spin_until(ex, lambda: len(got) >= 15)
+    assert spin_until(ex, lambda: len(got) >= 15, WAIT_S)
     assert math.isfinite(est.core.eta_hat_u[0])
 
 
 def test_learning_and_a_disagreeing_configured_rate_are_reported_on_diagnostics(ros):
     est, drv, ex, got, diags = _setup([Parameter("capture_rate_hz", value=20.0)])
     pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
-    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
     _stream(ex, drv, pub, 120)                 # every sample new: 100 Hz, not the 20 configured
-    assert _spin_until(ex, lambda: any(
+    assert spin_until(ex, lambda: any(
         "configured capture rate 20 Hz disagrees with the stream's 100.0 Hz" in d.message
-        and d.level == b"\x01" for d in diags))
+        and d.level == b"\x01" for d in diags), WAIT_S)
     assert est.core.capture_hz == pytest.approx(100.0) and est.core.freeze_run == 3
 
 
 def test_learning_mode_is_reported_until_the_rate_is_known(ros):
     est, drv, ex, got, diags = _setup()
     pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
-    assert _spin_until(ex, lambda: pub.get_subscription_count() > 0)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
     now = drv.get_clock().now().nanoseconds
     pub.publish(pose_msg((0.0, 0.0, 0.2), ns_to_stamp(now)))
-    assert _spin_until(ex, lambda: any(values_of(d)["mode"] == "learning" and d.level == b"\x01"
+    assert spin_until(ex, lambda: any(values_of(d)["mode"] == "learning" and d.level == b"\x01"
                                        and "learning the capture rate" in d.message
-                                       for d in diags))
+                                       for d in diags), WAIT_S)

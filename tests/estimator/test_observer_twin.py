@@ -9,7 +9,8 @@ from csad_bringup.graph import build_graph, run_lockstep
 from csad_common.msgs import odom_to_state, stamp_to_ns
 from csad_common.spin import make_executor
 
-pytestmark = pytest.mark.ros
+# the whole lockstep graph (every node, in process) and the twin: an end-to-end run
+pytestmark = pytest.mark.system
 T_END = 15.0
 OV = {"estimator": {"kind": "observer"}, "guidance": {"size_m": 0.5}, "plant": {"seed": 5}}
 

@@ -1,4 +1,8 @@
-"""Replay of lab-style bags through the estimator core (offline, deterministic)."""
+"""Replay of lab-style bags through the estimator core (offline, deterministic).
+
+Kinds per test: the offline core path is ``core`` (it needs no rclpy: a test holds it so);
+writing an output bag or a test bag serializes with rclpy (``ros``); the live replay is a
+``ros2 run`` process on DDS (``system``)."""
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +16,7 @@ ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "mclab_2017-07-26_20-27-13"
 
 
+@pytest.mark.ros
 def test_replay_the_stored_lab_bag_and_write_the_output(tmp_path):
     cfg = EstimatorConfig(capture_rate_hz=50.0)
     a = replay_offline(BAG, cfg, tmp_path / "out")
@@ -29,6 +34,7 @@ def test_replay_the_stored_lab_bag_and_write_the_output(tmp_path):
     assert "freezes detected" in a.summary()
 
 
+@pytest.mark.core
 def test_bag_without_the_pose_topic_is_refused(tmp_path):
     with BagWriter(tmp_path / "b") as w:
         w.add_topic("/other", "std_msgs/msg/String")
@@ -37,6 +43,7 @@ def test_bag_without_the_pose_topic_is_refused(tmp_path):
         replay_offline(tmp_path / "b", EstimatorConfig())
 
 
+@pytest.mark.core
 def test_truncated_bag_replays_as_far_as_readable(tmp_path):
     import shutil
     dst = tmp_path / "cut"
@@ -49,7 +56,7 @@ def test_truncated_bag_replays_as_far_as_readable(tmp_path):
     assert r.error and "truncated" in r.error
 
 
-@pytest.mark.ros
+@pytest.mark.system
 def test_live_replay_publishes_at_the_recorded_pace_times_the_rate():
     import subprocess
     import time
@@ -96,6 +103,7 @@ def _write_stream_bag(path, capture, t_end=30.0, pose_type="geometry_msgs/msg/Po
 
     from csad_common.msgs import pose_msg, s_to_stamp
     from csad_model.config import build
+    from csad_model.timebase import s_to_ns
     from csad_plant.config import PlantConfig
     from csad_plant.core import Plant
     p = Plant(build(PlantConfig, {"seed": 2, "mocap": {"capture_rate_hz": capture, "faults": {
@@ -106,7 +114,7 @@ def _write_stream_bag(path, capture, t_end=30.0, pose_type="geometry_msgs/msg/Po
         for _ in range(int(t_end * 100)):
             m, _ = p.measure()
             if m is not None:
-                w.write("/csad/qualisys/pose", int(round(p.t * 1e9)),
+                w.write("/csad/qualisys/pose", s_to_ns(p.t),
                         serialize_message(pose_msg(m.eta_ned, s_to_stamp(p.t))))
             truth.append((p.t, p.nu))
             p.command((2.0, 0.6, 0.3), p.t)
@@ -114,6 +122,7 @@ def _write_stream_bag(path, capture, t_end=30.0, pose_type="geometry_msgs/msg/Po
     return p.mocap.counts
 
 
+@pytest.mark.ros
 @pytest.mark.parametrize("capture", [20.0, 200.0])
 def test_replay_with_no_flags_learns_the_rate_and_says_so(tmp_path, capture, capsys):
     """Issue 11: a 20 Hz bag replayed with no flags was taken as 50 Hz (3841 'freezes')."""
@@ -133,6 +142,7 @@ def test_replay_with_no_flags_learns_the_rate_and_says_so(tmp_path, capture, cap
         in out
 
 
+@pytest.mark.core
 @pytest.mark.parametrize("pose_type", ["nav_msgs/msg/Odometry", "std_msgs/msg/String"])
 def test_a_pose_topic_of_the_wrong_type_is_refused_in_one_line(tmp_path, pose_type, capsys):
     from csad_estimator.replay import main
@@ -145,6 +155,7 @@ def test_a_pose_topic_of_the_wrong_type_is_refused_in_one_line(tmp_path, pose_ty
         in err
 
 
+@pytest.mark.core
 def test_replay_derivative_option_is_passed_and_named(capsys):
     from csad_estimator.replay import main
     for d in ("tracking", "smoothing"):
@@ -158,3 +169,29 @@ def test_replay_derivative_option_is_passed_and_named(capsys):
            for d in ("tracking", "smoothing")}
     assert len(est["tracking"]) == len(est["smoothing"])
     assert est["tracking"] != est["smoothing"]
+
+
+@pytest.mark.core
+def test_the_offline_core_path_imports_no_rclpy():
+    """Issue 16: replay's core path (no --out) needs no rclpy (the variances are the core's)."""
+    import subprocess
+    import sys
+    code = ("import sys\n"
+            "from csad_estimator.config import EstimatorConfig\n"
+            "from csad_estimator.replay import replay_offline\n"
+            f"r = replay_offline({str(BAG)!r}, EstimatorConfig(capture_rate_hz=50.0))\n"
+            "assert r.samples == 6000, r.samples\n"
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('rclpy', 'geometry_msgs', 'nav_msgs', 'diagnostic_msgs')))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "[]"
+
+
+@pytest.mark.core
+def test_replay_ignores_the_ros_arguments_of_ros2_run(capsys):
+    from csad_estimator.replay import main
+    assert main([str(BAG), "--capture-rate", "50", "--ros-args", "-r", "__ns:=/x",
+                 "-p", "use_sim_time:=true"]) == 0
+    assert "configured 50 Hz" in capsys.readouterr().out

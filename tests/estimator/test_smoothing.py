@@ -11,6 +11,8 @@ from csad_model.config import ConfigError, build
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant
 
+pytestmark = pytest.mark.core
+
 LIMIT = np.array((0.0011, 0.000454, 0.00071))      # Table 4.3, per 100 Hz sample
 
 

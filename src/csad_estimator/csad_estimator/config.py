@@ -80,8 +80,14 @@ class EstimatorConfig:
                      "(4.6) per 100 Hz sample (the thesis prints no value; 0.05 is this "
                      "project's)", lo=0.0, lo_open=True, hi=1.0)
     accel_limit: tuple = param((0.0011, 0.000454, 0.00071), "largest velocity change per "
-                               "100 Hz sample, surge, sway, yaw (Table 4.3; scaled by dt)",
-                               lo=0.0, lo_open=True)
+                               "sample of accel_limit_rate_hz (100 Hz), surge, sway, yaw (m/s, "
+                               "m/s, rad/s; Table 4.3; scaled by dt)", lo=0.0, lo_open=True)
+    accel_limit_rate_hz: float = param(100.0, "the sample rate at which accel_limit is given "
+                                       "(Table 4.3: per 100 Hz sample): a change over dt may be "
+                                       "accel_limit x dt x this (derivative smoothing, the "
+                                       "published velocity; derivative tracking scales by "
+                                       "rate_hz), and the largest change per sample is reported "
+                                       "per sample of this rate (Hz)", lo=1.0, hi=2000.0)
     silence_s: float = param(0.2, "no message for this long is silence (s)", lo=0.001, hi=60.0)
     max_stamp_jump_s: float = param(1.0, "a stamp more than this ahead of the last accepted "
                                     "one is refused unless the next sample confirms it (a "
@@ -98,6 +104,9 @@ class EstimatorConfig:
     jump_m: float = param(0.01, "jump test threshold on position (m)", lo=0.0, lo_open=True)
     jump_rad: float = param(math.radians(2.0), "jump test threshold on heading (rad)",
                             lo=0.0, lo_open=True)
+    jump_sigma: float = param(5.0, "the jump threshold on position is at least this many "
+                              "innovation standard deviations (of the variance test)",
+                              lo=0.0, lo_open=True, hi=100.0)
     jump_accept_after: int = param(5, "a jump that persists this many samples is accepted as "
                                    "the new position", lo=1, hi=1000)
     variance_window: int = param(200, "samples in the variance test window", lo=10, hi=100000)
@@ -106,6 +115,13 @@ class EstimatorConfig:
     recovery_samples: int = param(20, "samples in 'recovering' after a freeze or silence "
                                   "(at least; it lasts until the pose has caught up)",
                                   lo=0, hi=10000)
+    recovery_caught_up_m: float = param(0.005, "recovering ends (after recovery_samples) "
+                                        "when the published position is within this of the "
+                                        "measured one in x and y (m)", lo=0.0, lo_open=True,
+                                        hi=10.0)
+    recovery_caught_up_rad: float = param(0.01, "... and the published heading within this "
+                                          "of the measured one (rad)", lo=0.0, lo_open=True,
+                                          hi=math.pi)
     recovery_rate: tuple = param((0.05, 0.05, 0.05), "while recovering, the largest pose "
                                  "correction beyond the predicted motion (m/s, m/s, rad/s): the "
                                  "dead-reckoning error is absorbed gradually, not in a step that "
@@ -120,6 +136,22 @@ class EstimatorConfig:
     obs_zeta: tuple = param((1.0, 1.0, 1.0), "observer damping per DOF", lo=0.0, lo_open=True)
     obs_bias_gain: tuple = param((0.5, 0.5, 0.2), "disturbance (bias) gain per DOF (N/m per s)",
                                  lo=0.0)
+    obs_max_correction_s: float = param(0.2, "the observer's correction after a gap between "
+                                        "captures is scaled by the gap, at most this long (s)",
+                                        lo=0.001, hi=10.0)
+
+    # how far to trust an estimate (the pose and twist variances of state/estimate; lost is
+    # the contract's csad_common.msgs.LOST_VARIANCE, not a parameter)
+    pose_variance_m2: float = param(1e-6, "pose variance (x, y) of an estimate from a "
+                                    "measurement (m^2)", lo=0.0, lo_open=True, hi=1.0)
+    dead_reckoning_drift_m_s: float = param(0.02, "while dead reckoning the pose standard "
+                                            "deviation grows by this per second (m/s)",
+                                            lo=0.0, hi=10.0)
+    heading_variance_ratio: float = param(0.1, "the heading variance (rad^2) is this times the "
+                                          "position variance (m^2)", lo=0.0, lo_open=True,
+                                          hi=100.0)
+    twist_variance: float = param(1e-6, "twist variance (u, v, r) of an estimate that is not "
+                                  "lost ((m/s)^2, (rad/s)^2)", lo=0.0, lo_open=True, hi=1.0)
 
     # plausibility of the input (industrial DP: a position reference outside the basin is wrong)
     max_position_m: float = param(100.0, "a position with |x| or |y| above this is not in the "
@@ -130,8 +162,18 @@ class EstimatorConfig:
                                 lo=0.0, lo_open=True, hi=math.pi)
     quaternion_norm_range: tuple = param((0.5, 2.0), "a pose quaternion with its norm in this "
                                          "range is normalised (and counted when off by more "
-                                         "than 1e-3); outside it (a zero quaternion) refused",
-                                         lo=0.0, lo_open=True, hi=1e6)
+                                         "than quaternion_count_tol); outside it (a zero "
+                                         "quaternion) refused", lo=0.0, lo_open=True, hi=1e6)
+    quaternion_normalise_tol: float = param(1e-6, "a quaternion whose norm is off 1 by more "
+                                            "than this is normalised", lo=0.0, hi=0.5)
+    quaternion_count_tol: float = param(1e-3, "... and counted (quaternion_normalised) when off "
+                                        "by more than this", lo=0.0, hi=0.5)
+    state_position_factor: float = param(1.1, "the estimator's own position beyond this times "
+                                         "max_position_m is not plausible: the estimator "
+                                         "starts again", lo=1.0, hi=100.0)
+    max_speed: tuple = param((5.0, 5.0, 5.0), "an estimated velocity beyond this (m/s, m/s, "
+                             "rad/s) is not the model ship's: the estimator starts again",
+                             lo=0.0, lo_open=True, hi=1e3)
     max_force: tuple = param((50.0, 50.0, 50.0), "the observer takes an applied force beyond "
                              "this (N, N, N m) as clamped to it (and counts it): a wrong "
                              "force must not drive the estimate off", lo=0.0, lo_open=True,
@@ -158,3 +200,6 @@ class EstimatorConfig:
         if not lo <= 1.0 <= hi:
             raise ConfigError(f"quaternion_norm_range {list(self.quaternion_norm_range)} must "
                               "contain 1")
+        if self.quaternion_count_tol < self.quaternion_normalise_tol:
+            raise ConfigError(f"quaternion_count_tol {self.quaternion_count_tol:g} must be at "
+                              f"least quaternion_normalise_tol {self.quaternion_normalise_tol:g}")

@@ -12,9 +12,11 @@ import sys
 from pathlib import Path
 
 from csad_common.bag import BagError, BagWriter, qos_dict
+from csad_common.cli import user_args
 from csad_common.msgs import ns_to_stamp, pose_msg, wrench_msg
 
 from csad_common.mclab import LogError, read_log
+from csad_model.timebase import s_to_ns
 
 
 def convert(log_path, out_dir, *, start_s=0.0, duration_s=None, namespace="/csad"):
@@ -34,7 +36,7 @@ def convert(log_path, out_dir, *, start_s=0.0, duration_s=None, namespace="/csad
         for i in range(len(log.t_unix_s)):
             if not keep[i]:
                 continue
-            ns = int(round(log.t_unix_s[i] * 1e9))
+            ns = s_to_ns(float(log.t_unix_s[i]))
             stamp = ns_to_stamp(ns)
             bag.write(pose_topic, ns, serialize_message(pose_msg(log.eta_ned[i], stamp)))
             if log.tau is not None:
@@ -44,9 +46,7 @@ def convert(log_path, out_dir, *, start_s=0.0, duration_s=None, namespace="/csad
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="convert_logs", description=__doc__.split("\n\n")[1])
     ap.add_argument("logs", nargs="+")
     ap.add_argument("-o", "--out", default="bags", help="directory for the bags (default bags/)")

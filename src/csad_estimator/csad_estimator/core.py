@@ -1,12 +1,15 @@
 """Frozen-signal-aware velocity estimation from a mocap pose stream (Section 4.3.1).
 
-No rclpy. Three estimators share one fault-handling frame (:class:`PoseEstimator`):
+No rclpy, no clock: time is an argument (seconds, made from the stamp's integer nanoseconds by
+``csad_model.timebase.ns_to_s`` at the boundary). Three kinds behind one interface
+(:class:`Estimator`: ``step`` / ``step_pose`` / ``tick`` / ``set_applied_force`` /
+``diagnostics`` / ``reset``), made by :func:`make_estimator` from ``EstimatorConfig.kind``:
 
 * ``thesis`` (:class:`DerivativeFilter`): the fault-tolerant estimator of Section 4.3.1 - the
   freeze test, the per-sample acceleration limits of Table 4.3, dead reckoning while frozen
   (4.8)-(4.9) and re-initialisation on recovery (4.10)-(4.11, with the NED derivative
   R(psi^) nu^ as ERRATA corrects) - around one of two derivative filters
-  (``EstimatorConfig.derivative``):
+  (``EstimatorConfig.derivative``, the mathematics in :mod:`.filters`):
 
   - ``tracking`` (the default): a per-capture alpha-beta-gamma tracking filter of the pose,
     this project's, not the thesis'; its poles are fixed in continuous time, so it behaves the
@@ -20,61 +23,120 @@ No rclpy. Three estimators share one fault-handling frame (:class:`PoseEstimator
     (b), rotation to the body frame - at every 100 Hz sample, held repeats included, with
     Table 4.3's limits;
 
-* ``observer``: a model-based nonlinear observer (the thesis' future work, Section 5.1) that
-  predicts with the vessel model and the applied force and corrects with the pose;
-* ``plain``: the lab's original derivative filter, eqs. (4.4)-(4.7) with no limits and no
-  freeze handling, for comparison.
+* ``observer`` (:class:`ModelObserver`): a model-based nonlinear observer (the thesis' future
+  work, Section 5.1) that predicts with the vessel model and the applied force and corrects
+  with the pose;
+* ``plain`` (:class:`PlainFilter`): the lab's original derivative filter, eqs. (4.4)-(4.7)
+  with no limits, no freeze test, no jump test, for comparison (stamps, content checks and
+  silence are handled as for the others).
 
-The frame applies the position-reference checks of industrial DP systems, each named and
-counted: the freeze test (identical samples in a row, threshold from the capture rate), the
-jump/prediction test, the variance test; silence (no message) and dead reckoning with a stated
-limit, after which the estimate is reported lost.
+The frame (:class:`PoseEstimator`) applies the position-reference checks of industrial DP
+systems, each in :mod:`.checks` with its counter: non-finite values, the basin, the quaternion,
+the stamps, the freeze test (identical samples in a row, threshold from the capture rate), the
+jump/prediction test and the variance test; silence (no message) and dead reckoning with a
+stated limit, after which the estimate is reported lost. A refused sample never changes the
+state (the heading unwrapping included).
 
 The capture rate behind the stream is learned from it (:mod:`.capture`) unless configured; the
-freeze threshold and the derivative filter follow the rate in use. Until it is known the
-estimate's mode is ``learning`` and the freeze test assumes a slow (conservative) rate.
+freeze threshold and the derivative filter follow the rate in use.
+
+Modes (:data:`MODE_TABLE`; ``Estimate.mode``, the ``mode`` of ``/diagnostics``):
+
+==============  ===================  ======================  ==================  ==========================
+mode            a new sample         an identical sample     silence (> silence_s)  leaves to
+==============  ===================  ======================  ==================  ==========================
+init            starts the filter    (starts the filter)     --                  normal (the first sample)
+normal          filter update,       hold: predict; the      dead_reckoning      frozen, dead_reckoning
+                jump test            freeze test counts
+recovering      filter update, jump  hold: predict; the      dead_reckoning      normal (after
+                test; the published  freeze test counts                          recovery_samples and
+                velocity slews at                                                caught up), frozen,
+                recovery_accel_factor                                            dead_reckoning
+frozen          recovery (4.10)-     dead reckoning          (stays)             recovering, lost
+                (4.11)               (4.8)-(4.9)
+dead_reckoning  recovery (4.10)-     hold: predict; the      (stays)             recovering, frozen, lost
+                (4.11)               freeze test counts
+lost            recovery (4.10)-     dead reckoning          (stays)             recovering
+                (4.11)
+==============  ===================  ======================  ==================  ==========================
+
+- freeze: ``freeze_run`` identical samples in a row rewind the state to the first of them
+  and dead-reckon from there (``frozen``); kind plain has no freeze test;
+- a new sample after a gap longer than ``silence_s`` recovers as from dead reckoning;
+- dead reckoning (frozen, dead_reckoning) longer than ``dead_reckoning_limit_s``: ``lost``;
+- ``learning`` is reported instead of ``normal`` and ``recovering`` while the capture rate is
+  not known yet (auto, too few holds seen); the freeze test then assumes a slow (conservative)
+  rate, ``learning_capture_rate_hz``;
+- a sample refused for its content (non-finite, outside the basin, a bad quaternion) with a
+  valid new stamp is answered with the dead-reckoned estimate at its stamp (silence when it
+  lasts longer than ``silence_s``); a sample refused for its stamp is not answered;
+- an estimate that is not plausible (non-finite, outside the basin, faster than
+  ``max_speed``) is never published: the estimator starts again (``init``).
 
 Call ``step(t_s, eta_ned)`` (or ``step_pose`` with a quaternion) for every message and
-``tick(t_s)`` from a watchdog when no message came; both return an :class:`Estimate`. A sample
-is refused (counted, with the reason) when it is non-finite, outside the basin, an impossible
-quaternion, stamped at or before the last one, or a single-capture jump; a refused sample never
-changes the state (the heading unwrapping included).
+``tick(t_s)`` from a watchdog when no message came; both return an :class:`Estimate`.
+``Estimate.answered`` says whether to publish it (the one rule of the node, the twin and the
+replay), ``Estimate.lost`` whether it is lost, and :meth:`PoseEstimator.variances` how far to
+trust it (the node's pose and twist covariance).
 """
 from __future__ import annotations
 
+import abc
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import csad_model
 from csad_model import ssa
-from csad_model.frames import quat_to_yaw
+from csad_model.frames import body_to_ned, ned_to_body, quat_to_yaw
 
+from . import checks
 from .capture import CaptureRateLearner
+from .checks import Counters
 from .config import EstimatorConfig
+from .filters import (decay_offset, deta_from_nu, slew, smoothing_update, tracking_gains,
+                      tracking_update)
+
+__all__ = ["Estimate", "Estimator", "PoseEstimator", "DerivativeFilter", "PlainFilter",
+           "ModelObserver", "make_estimator", "Counters", "MODE_TABLE", "MODES", "KIND_CLASSES"]
 
 NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING = (
     "normal", "frozen", "dead_reckoning", "recovering", "lost", "init", "learning")
 MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING)
-#: A velocity beyond this (m/s, m/s, rad/s) is not the model ship's: the state is reset.
-MAX_SPEED = (5.0, 5.0, 5.0)
 
 
-def _clamp(x: float, lim: float) -> float:
-    """x limited to [-lim, lim] (NaN stays NaN)."""
-    return -lim if x < -lim else (lim if x > lim else x)
+@dataclass(frozen=True)
+class Mode:
+    """What a mode does (one row of the table in the module docstring)."""
+    name: str
+    reckoning: bool       # the state is dead-reckoned: a new sample (or any after a silence)
+    #                       recovers (4.10)-(4.11); the time counts toward lost
+    repeat_reckons: bool  # an identical sample dead-reckons (True) or is a hold: predict and
+    #                       let the freeze test count (False)
+    shown_learning: bool  # reported as "learning" while the capture rate is unknown
+    on_silence: str       # the mode after a silence
+
+    @property
+    def freeze_test(self) -> bool:
+        """Identical samples may declare a freeze (not in a mode already dead-reckoning them)."""
+        return not self.repeat_reckons
 
 
-def _plausible(eta, nu, max_position_m) -> bool:
-    """Finite, in the basin (with a margin of 10 %) and slower than MAX_SPEED."""
-    if not math.isfinite(eta[0] + eta[1] + eta[2] + nu[0] + nu[1] + nu[2]):
-        return False
-    lim = 1.1 * max_position_m
-    return (abs(eta[0]) <= lim and abs(eta[1]) <= lim and abs(nu[0]) <= MAX_SPEED[0]
-            and abs(nu[1]) <= MAX_SPEED[1] and abs(nu[2]) <= MAX_SPEED[2])
+MODE_TABLE = {m.name: m for m in (
+    Mode(INIT, reckoning=False, repeat_reckons=False, shown_learning=False, on_silence=INIT),
+    Mode(NORMAL, reckoning=False, repeat_reckons=False, shown_learning=True,
+         on_silence=DEAD_RECKONING),
+    Mode(RECOVERING, reckoning=False, repeat_reckons=False, shown_learning=True,
+         on_silence=DEAD_RECKONING),
+    Mode(FROZEN, reckoning=True, repeat_reckons=True, shown_learning=False, on_silence=FROZEN),
+    Mode(DEAD_RECKONING, reckoning=True, repeat_reckons=False, shown_learning=False,
+         on_silence=DEAD_RECKONING),
+    Mode(LOST, reckoning=True, repeat_reckons=True, shown_learning=False, on_silence=LOST),
+)}
 
 
 @dataclass(slots=True)
 class Estimate:
+    """One answer of the estimator: the pose and velocity at ``t_s`` and how it was made."""
     t_s: float
     eta_ned: tuple            # heading wrapped to [-pi, pi)
     nu_body: tuple
@@ -83,8 +145,8 @@ class Estimate:
     reason: str = ""          # why it was refused, when it was
     dead_reckoning_s: float = 0.0
     answered: bool = True     # the estimate is for this sample's stamp: publish it (a sample
-    #                           refused for its content is answered dead-reckoned; one refused
-    #                           for its stamp is not answered)
+    #                           refused for its content, or a refused jump, is answered
+    #                           dead-reckoned; one refused for its stamp is not answered)
 
     @property
     def lost(self) -> bool:
@@ -95,36 +157,64 @@ class Estimate:
         return self.mode in (FROZEN, DEAD_RECKONING, LOST)
 
 
-@dataclass
-class Counters:
-    samples: int = 0
-    refused_nonfinite: int = 0
-    refused_implausible: int = 0
-    refused_quaternion: int = 0
-    quaternion_normalised: int = 0
-    refused_force: int = 0
-    force_clamped: int = 0
-    state_resets: int = 0
-    refused_old_stamp: int = 0
-    refused_stamp_jump: int = 0
-    clock_jumps_back: int = 0
-    refused_duplicate_stamp: int = 0
-    freezes: int = 0
-    jumps_refused: int = 0
-    jumps_accepted: int = 0
-    silences: int = 0
-    variance_failures: int = 0
-    lost: int = 0
-    resets: int = 0
-    dead_reckoning_s: float = 0.0
-    max_dnu_per_sample: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
+class Estimator(abc.ABC):
+    """The interface of every estimator kind (what the node, the twin and the replay call)."""
 
-    def as_dict(self):
-        return dict(self.__dict__)
+    config: EstimatorConfig
+    counters: Counters
+
+    @abc.abstractmethod
+    def step(self, t_s: float, eta_ned) -> Estimate:
+        """One pose message (NED, heading in rad) stamped ``t_s``."""
+
+    @abc.abstractmethod
+    def step_pose(self, t_s: float, x: float, y: float, qx: float, qy: float, qz: float,
+                  qw: float) -> Estimate:
+        """One pose message with its orientation quaternion."""
+
+    @abc.abstractmethod
+    def tick(self, t_s: float) -> Estimate | None:
+        """The watchdog at ``t_s``: no message came (None when not silent yet)."""
+
+    @abc.abstractmethod
+    def set_applied_force(self, tau_body) -> None:
+        """The force the thrusters apply now (N, N, N m)."""
+
+    @abc.abstractmethod
+    def diagnostics(self) -> dict:
+        """The mode, the counters and the capture rate (the values of ``/diagnostics``)."""
+
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Forget the run (a backward clock jump, or a new run)."""
+
+    def variances(self, est: Estimate, lost_variance: float) -> tuple[tuple, tuple]:
+        """Pose and twist variances that say how far to trust ``est``: lost, all are
+        ``lost_variance`` (the contract's csad_common.msgs.LOST_VARIANCE, passed in so that the
+        core needs no message package); else the pose variance is ``pose_variance_m2`` plus
+        (``dead_reckoning_drift_m_s`` x the time dead-reckoned)^2 (the heading's
+        ``heading_variance_ratio`` times it) and the twist variance ``twist_variance``."""
+        if est.lost:
+            return (lost_variance,) * 3, (lost_variance,) * 3
+        cfg = self.config
+        base = cfg.pose_variance_m2 + (cfg.dead_reckoning_drift_m_s * est.dead_reckoning_s) ** 2
+        tv = cfg.twist_variance
+        return (base, base, base * cfg.heading_variance_ratio), (tv, tv, tv)
 
 
-class PoseEstimator:
-    """The frame: stamps, heading unwrapping, checks, silence, dead reckoning, lost."""
+class PoseEstimator(Estimator):
+    """The frame: stamps, heading unwrapping, checks, silence, dead reckoning, lost, the mode
+    table. A filter subclasses it with ``_init_state``, ``_start(eta_u)``, ``_update(dt,
+    eta_u, new_capture)``, ``_predict(dt)``, ``_reinit()``, ``_reinit_at(eta_u)``,
+    ``_get_state()`` / ``_set_state(s)`` and the attributes ``eta_hat_u`` (unwrapped heading)
+    and ``nu_hat``; the class attributes below switch the frame's policies."""
+
+    #: identical samples in a row may mean a freeze (kind plain: no)
+    uses_freeze_test = True
+    #: the jump/prediction test (with config.jump_test; kind plain: no)
+    uses_jump_test = True
+    #: the published velocity changes at most by Table 4.3's limits (kind plain: no)
+    slews_published = True
 
     def __init__(self, config: EstimatorConfig, model=None):
         self.config = config
@@ -133,6 +223,8 @@ class PoseEstimator:
         self.learner = CaptureRateLearner(config.rate_hz)
         self.capture_configured = None if config.capture_auto else float(config.capture_rate_hz)
         self.rate_warning = ""
+        self._quaternion = checks.Quaternion(config, self.counters)
+        self._force = checks.Force(config, self.counters)
         self._apply_rate()
         self.reset()
 
@@ -167,121 +259,75 @@ class PoseEstimator:
     # ---------------------------------------------------------------- state handling
     def reset(self):
         """Forget the run (a backward clock jump, or a new run)."""
+        cfg, c = self.config, self.counters
         self.mode = INIT
-        self.t_last: float | None = None          # last accepted message stamp
-        self._stamp_candidate: float | None = None  # a stamp far ahead, not confirmed yet
-        self._back_candidate: float | None = None   # a stamp far behind, not confirmed yet
-        self._t_seen = -math.inf                  # last valid stamp seen (answered or a tick)
+        self.stamps = checks.StampGate(cfg, c)
+        self.freeze = checks.FreezeTest()
+        self.jump = checks.JumpTest(cfg, c)
         self.t_state: float | None = None         # time the state refers to
-        self.last_sample: tuple | None = None
-        self.run = 0                              # identical samples in a row
-        self._snapshot = None
+        self.last_sample: tuple | None = None     # the raw last sample (repeats of any value)
         self.psi_unwrapped = 0.0                  # unwrapped heading of the last accepted
         self._psi_ref = 0.0                       # ... and the same heading as it came in
         self.last_distinct: tuple | None = None   # unwrapped
         self.t_distinct: float | None = None
-        self.jump_run = 0
-        self._jump_candidate = None
-        self.var_ema = 0.0
-        self.var_failed = False
-        self.dr_since: float | None = None
+        self.dr_since: float | None = None        # dead reckoning since (s)
         self.recover_left = 0
         self.tau_body = (0.0, 0.0, 0.0)
-        self._nu_out = None
-        self._t_out = None
+        self._nu_out = None                       # the last published velocity ...
+        self._t_out = None                        # ... and its time
         self.learner.restart()
         self._init_state()
 
-    def _reinit_at(self, sample_u):
-        """Re-initialise on recovery at the new sample (default: (4.10)-(4.11))."""
-        self._reinit()
+    @property
+    def t_last(self) -> float | None:
+        """The last accepted stamp (s)."""
+        return self.stamps.t_last
+
+    @property
+    def variance(self) -> checks.Variance:
+        """The variance test (its ``ema`` and ``failed``)."""
+        return self.jump.variance
 
     def set_applied_force(self, tau_body):
         """The force the thrusters apply now (used by the model-based observer): non-finite is
-        refused, beyond ``max_force`` clamped (both counted)."""
-        t = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
-        if not math.isfinite(t[0] + t[1] + t[2]):
-            self.counters.refused_force += 1
-            return
-        lim = self.config.max_force
-        c = tuple(_clamp(t[i], lim[i]) for i in range(3))
-        if c != t:
-            self.counters.force_clamped += 1
-        self.tau_body = c
-
-    def step_pose(self, t_s: float, x: float, y: float, qx: float, qy: float, qz: float,
-                  qw: float) -> Estimate:
-        """One pose message with its orientation quaternion: a quaternion with a norm outside
-        ``quaternion_norm_range`` (a zero one) or tilted beyond ``max_tilt_rad`` is refused; one
-        merely off unit norm is normalised (counted). Then :meth:`step`."""
-        c, cfg = self.counters, self.config
-        if not all(math.isfinite(v) for v in (t_s, x, y, qx, qy, qz, qw)):
-            c.refused_nonfinite += 1
-            return self._refused_content(t_s, "non-finite")
-        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-        lo, hi = cfg.quaternion_norm_range
-        if not lo <= n <= hi:
-            c.refused_quaternion += 1
-            return self._refused_content(t_s, f"quaternion norm {n:.3g} outside [{lo:g}, {hi:g}]")
-        if abs(n - 1.0) > 1e-6:
-            if abs(n - 1.0) > 1e-3:
-                c.quaternion_normalised += 1
-            qx, qy, qz, qw = qx / n, qy / n, qz / n, qw / n
-        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy))))
-        if tilt > cfg.max_tilt_rad:
-            c.refused_quaternion += 1
-            return self._refused_content(t_s, f"quaternion tilted {math.degrees(tilt):.1f} deg "
-                                 f"(limit {math.degrees(cfg.max_tilt_rad):.1f})")
-        return self.step(t_s, (x, y, quat_to_yaw(qx, qy, qz, qw)))
-
-    # subclasses: _init_state, _start(eta_u), _update(dt, eta_u), _predict(dt), _reinit(),
-    #             _get_state(), _set_state(s), eta_hat_u (unwrapped), nu_hat
+        refused, beyond ``max_force`` clamped (both counted, :class:`checks.Force`)."""
+        tau = self._force.check(tau_body)
+        if tau is not None:
+            self.tau_body = tau
 
     # ---------------------------------------------------------------- public steps
+    def step_pose(self, t_s: float, x: float, y: float, qx: float, qy: float, qz: float,
+                  qw: float) -> Estimate:
+        """One pose message with its orientation quaternion (:class:`checks.Quaternion`), then
+        :meth:`step` with its yaw."""
+        if not checks.each_finite(t_s, x, y, qx, qy, qz, qw):
+            self.counters.refused_nonfinite += 1
+            return self._refused_content(t_s, "non-finite")
+        q, reason = self._quaternion.check(qx, qy, qz, qw)
+        if q is None:
+            return self._refused_content(t_s, reason)
+        return self.step(t_s, (x, y, quat_to_yaw(*q)))
+
     def step(self, t_s: float, eta_ned) -> Estimate:
-        """Process one pose message stamped ``t_s``."""
+        """Process one pose message stamped ``t_s``: the content and stamp checks, then the
+        mode table's rule for a new or an identical sample."""
         c, cfg = self.counters, self.config
         eta_ned = (float(eta_ned[0]), float(eta_ned[1]), float(eta_ned[2]))
-        if not math.isfinite(eta_ned[0] + eta_ned[1] + eta_ned[2] + t_s):
+        if not checks.finite(eta_ned[0], eta_ned[1], eta_ned[2], t_s):
             c.refused_nonfinite += 1
             return self._refused_content(t_s, "non-finite")
-        lim = cfg.max_position_m
-        if not (abs(eta_ned[0]) <= lim and abs(eta_ned[1]) <= lim):
+        if not checks.in_basin(eta_ned, cfg.max_position_m):
             c.refused_implausible += 1
-            return self._refused_content(t_s, f"position outside the basin (|x|, |y| > {lim:g} m)")
-        if self.t_last is not None:
-            if t_s == self.t_last:
-                c.refused_duplicate_stamp += 1
-                return self._refused(t_s, "duplicate stamp")
-            if t_s < self.t_last:
-                if self.t_last - t_s > cfg.max_stamp_jump_s:
-                    # Far behind the stream: a single bad stamp, or the stream's own clock gone
-                    # back (a restarted run; the stream back on its true time after a burst of
-                    # future stamps had been confirmed). The next sample tells which: when it
-                    # continues from this one, the clock went back and the estimator starts
-                    # again from it (the node does the same on its own clock).
-                    cand = self._back_candidate
-                    if cand is not None and 0.0 < t_s - cand <= cfg.max_stamp_jump_s:
-                        self.reset()
-                        c.resets += 1
-                        c.clock_jumps_back += 1
-                        return self.step(t_s, eta_ned)
-                    self._back_candidate = t_s
-                c.refused_old_stamp += 1
-                return self._refused(t_s, "stamp older than the last accepted")
-            ahead = t_s - max(self.t_last, self._t_seen)
-            if ahead > cfg.max_stamp_jump_s:
-                # A stamp far ahead of the stream is taken only when the next sample confirms
-                # it (a stream that resumes after a long drop-out); a single future stamp would
-                # otherwise make every true sample after it look old.
-                cand = self._stamp_candidate
-                if cand is None or not 0.0 < t_s - cand <= cfg.max_stamp_jump_s:
-                    self._stamp_candidate = t_s
-                    c.refused_stamp_jump += 1
-                    return self._refused(t_s, f"stamp {ahead:.3g} s ahead of the stream "
-                                         "(refused until the next sample confirms it)")
-        self._stamp_candidate = None
-        self._back_candidate = None
+            return self._refused_content(
+                t_s, f"position outside the basin (|x|, |y| > {cfg.max_position_m:g} m)")
+        verdict, reason = self.stamps.judge(t_s)
+        if verdict == checks.CLOCK_BACK:
+            self.reset()
+            c.resets += 1
+            c.clock_jumps_back += 1
+            return self.step(t_s, eta_ned)
+        if verdict != checks.ACCEPT:
+            return self._refused(t_s, reason)
         c.samples += 1
         ls, tol = self.last_sample, cfg.identical_tol
         identical = ls is not None and (
@@ -289,142 +335,129 @@ class PoseEstimator:
             and abs(eta_ned[2] - ls[2]) <= tol)
         if self.learner.observe(t_s, not identical):
             self._apply_rate()
-        # the raw last sample: repeats of any value (a refused jump's too) are repeats
         self.last_sample = eta_ned
+        gap = self.stamps.accept(t_s)
         if self.mode == INIT or self.t_state is None:
-            self.t_last = self.t_state = t_s
-            self._accept_heading(eta_ned[2], eta_ned[2])
-            self.last_distinct = eta_ned
-            self.t_distinct = t_s
-            self._start(eta_ned)
-            self.mode = NORMAL
-            return self._estimate(t_s)
+            return self._first(t_s, eta_ned)
         dt = t_s - self.t_state
-        gap = t_s - self.t_last
-        self.t_last = t_s
         # heading unwrapping against the last accepted sample (a refused one changes nothing)
         psi_u = self.psi_unwrapped + ssa(eta_ned[2] - self._psi_ref)
         sample_u = (eta_ned[0], eta_ned[1], psi_u)
-        was_silent = gap > cfg.silence_s or self.mode in (DEAD_RECKONING, LOST) and not identical
+        rule = MODE_TABLE[self.mode]
+        if self.uses_freeze_test and identical:
+            return self._on_repeat(t_s, dt, sample_u)
+        self.freeze.new_value()
+        if rule.reckoning or gap > cfg.silence_s:
+            return self._recover(t_s, eta_ned[2], sample_u, silent=not rule.reckoning)
+        return self._on_new(t_s, dt, eta_ned[2], sample_u)
 
-        if cfg.kind != "plain" and identical:
-            self.run += 1
-            if self.run == 1:
-                self._snapshot = (self._get_state(), self.t_state, self.mode)
-            if self.run + 1 >= self.freeze_run and self.mode != FROZEN and self.mode != LOST:
-                # Freeze test: rewind to the first repeat and dead-reckon from there.
-                c.freezes += 1
-                state, t_snap, _ = self._snapshot
-                self._set_state(state)
-                self.t_state = t_snap
-                self.mode = FROZEN
-                self.dr_since = t_snap
-            if self.mode in (FROZEN, LOST):
-                self._dead_reckon_to(t_s)
-                return self._estimate(t_s)
-            # a repeat inside a normal hold carries no new information: predict
-            self._measure(dt, sample_u, t_s, new_capture=False)
-            return self._estimate(t_s)
+    def tick(self, t_s: float) -> Estimate | None:
+        """Watchdog: no message came. Dead-reckons when silent; None when not silent yet."""
+        if self.t_last is None or self.mode == INIT:
+            return None
+        if t_s < self.t_state:
+            return None
+        if t_s - self.t_last <= self.config.silence_s:
+            return None
+        self.stamps.t_seen = max(self.stamps.t_seen, t_s)   # the node's clock vouches for it
+        self._silence()
+        self._dead_reckon_to(t_s)
+        return self._estimate(t_s)
 
-        # a new value (or the plain filter)
-        self.run = 0
-        self._snapshot = None
-        if self.mode in (FROZEN, DEAD_RECKONING, LOST) or was_silent:
-            # Recovery (4.10)-(4.11): continue from the dead-reckoned state, no jump test.
-            if was_silent and self.mode not in (FROZEN, DEAD_RECKONING, LOST):
-                c.silences += 1
+    # ---------------------------------------------------------------- the mode table's rules
+    def _first(self, t_s, eta_ned) -> Estimate:
+        """init: the first sample starts the filter (normal)."""
+        self.t_state = t_s
+        self._accept_heading(eta_ned[2], eta_ned[2])
+        self.last_distinct = eta_ned
+        self.t_distinct = t_s
+        self._start(eta_ned)
+        self.mode = NORMAL
+        return self._estimate(t_s)
+
+    def _on_repeat(self, t_s, dt, sample_u) -> Estimate:
+        """An identical sample: the freeze test counts it; a mode that dead-reckons repeats
+        (frozen, lost) dead-reckons, the others take it as a hold (predict)."""
+        run = self.freeze.repeat(lambda: (self._get_state(), self.t_state, self.mode))
+        if run + 1 >= self.freeze_run and MODE_TABLE[self.mode].freeze_test:
+            # Freeze test: rewind to the first repeat and dead-reckon from there.
+            self.counters.freezes += 1
+            state, t_snap, _ = self.freeze.snapshot
+            self._set_state(state)
+            self.t_state = t_snap
+            self.mode = FROZEN
+            self.dr_since = t_snap
+        if MODE_TABLE[self.mode].repeat_reckons:
             self._dead_reckon_to(t_s)
-            self._reinit_at(sample_u)
-            self.mode = RECOVERING
-            self.recover_left = cfg.recovery_samples
-            self.dr_since = None
-            self.jump_run = 0
-            self._accept_heading(eta_ned[2], psi_u)
-            self._set_distinct(sample_u, t_s)
             return self._estimate(t_s)
+        # a repeat inside a normal hold carries no new information: predict
+        self._measure(dt, sample_u, t_s, new_capture=False)
+        return self._estimate(t_s)
 
-        if cfg.kind != "plain" and cfg.jump_test and self.last_distinct is not None:
-            refused = self._jump_test(sample_u, t_s)
-            if refused:
+    def _recover(self, t_s, psi_in, sample_u, silent) -> Estimate:
+        """Recovery (4.10)-(4.11): a new sample after dead reckoning or a silence continues
+        from the dead-reckoned state (no jump test): recovering."""
+        if silent:
+            self.counters.silences += 1
+        self._dead_reckon_to(t_s)
+        self._reinit_at(sample_u)
+        self.mode = RECOVERING
+        self.recover_left = self.config.recovery_samples
+        self.dr_since = None
+        self.jump.run = 0
+        self._accept_heading(psi_in, sample_u[2])
+        self._set_distinct(sample_u, t_s)
+        return self._estimate(t_s)
+
+    def _on_new(self, t_s, dt, psi_in, sample_u) -> Estimate:
+        """A new value in normal or recovering: the jump test, the filter update; recovering
+        ends after recovery_samples once the pose has caught up."""
+        cfg = self.config
+        if self.uses_jump_test and cfg.jump_test and self.last_distinct is not None:
+            verdict = self.jump.judge(sample_u, self._predicted_from_distinct(t_s))
+            if verdict == checks.JumpTest.ACCEPT_JUMP:
+                self._reinit_at(sample_u)
+                self._set_distinct(sample_u, t_s)
+            elif verdict == checks.JumpTest.REFUSE:
                 self._dead_reckon_to(t_s, count=False)
                 return self._estimate(t_s, accepted=False, reason="jump")
-        self._accept_heading(eta_ned[2], psi_u)
+        self._accept_heading(psi_in, sample_u[2])
         self._measure(dt, sample_u, t_s, new_capture=True)
         self._set_distinct(sample_u, t_s)
         if self.mode == RECOVERING:
             self.recover_left -= 1
             e = self.eta_hat_u
-            caught_up = (abs(sample_u[0] - e[0]) < 0.005 and abs(sample_u[1] - e[1]) < 0.005
-                         and abs(sample_u[2] - e[2]) < 0.01)
+            caught_up = (abs(sample_u[0] - e[0]) < cfg.recovery_caught_up_m
+                         and abs(sample_u[1] - e[1]) < cfg.recovery_caught_up_m
+                         and abs(sample_u[2] - e[2]) < cfg.recovery_caught_up_rad)
             if self.recover_left <= 0 and caught_up:
                 self.mode = NORMAL
         return self._estimate(t_s)
 
+    def _silence(self):
+        """Silence (no usable message for silence_s): the mode table's ``on_silence``."""
+        rule = MODE_TABLE[self.mode]
+        if not rule.reckoning:
+            self.counters.silences += 1
+            self.mode = rule.on_silence
+            self.dr_since = self.t_state
+
+    # ---------------------------------------------------------------- internals
     def _accept_heading(self, psi_in, psi_u):
         self._psi_ref, self.psi_unwrapped = psi_in, psi_u
 
-    def tick(self, t_s: float) -> Estimate | None:
-        """Watchdog: no message came. Dead-reckons when silent; None when not silent yet."""
-        cfg = self.config
-        if self.t_last is None or self.mode == INIT:
-            return None
-        if t_s < self.t_state:
-            return None
-        if t_s - self.t_last <= cfg.silence_s:
-            return None
-        self._t_seen = max(self._t_seen, t_s)     # the node's clock vouches for this time
-        if self.mode not in (DEAD_RECKONING, LOST, FROZEN):
-            self.counters.silences += 1
-            self.mode = DEAD_RECKONING
-            self.dr_since = self.t_state
-        self._dead_reckon_to(t_s)
-        return self._estimate(t_s)
-
-    # ---------------------------------------------------------------- internals
     def _set_distinct(self, sample_u, t_s):
         self.last_distinct = sample_u
         self.t_distinct = t_s
-        self.jump_run = 0
+        self.jump.run = 0
 
-    def _jump_test(self, sample_u, t_s) -> bool:
-        """Prediction test: the new sample against the last distinct one moved by nu^."""
-        cfg, c = self.config, self.counters
+    def _predicted_from_distinct(self, t_s) -> tuple:
+        """The last distinct sample moved by nu^ (at the estimated heading) to ``t_s``: the
+        prediction of the jump test."""
         ld, dt = self.last_distinct, t_s - self.t_distinct
-        psi = self.eta_hat_u[2]
-        cs, sn = math.cos(psi), math.sin(psi)
         u, v, r = self.nu_hat
-        px = ld[0] + dt * (cs * u - sn * v)
-        py = ld[1] + dt * (sn * u + cs * v)
-        pp = ld[2] + dt * r
-        ix, iy, ip = sample_u[0] - px, sample_u[1] - py, sample_u[2] - pp
-        d2 = ix * ix + iy * iy
-        # variance test on the innovation, clipped at the jump threshold: an outlier (a jump
-        # of metres) must not widen the threshold so that the next outliers pass
-        n = cfg.variance_window
-        self.var_ema += (min(d2, cfg.jump_m * cfg.jump_m) - self.var_ema) / n
-        failed = math.sqrt(self.var_ema) > cfg.variance_limit_m
-        if failed and not self.var_failed:
-            c.variance_failures += 1
-        self.var_failed = failed
-        thr = max(cfg.jump_m, 5.0 * math.sqrt(self.var_ema))
-        if math.sqrt(d2) > thr or abs(ip) > cfg.jump_rad:
-            # a persisting jump is the same new position again and again; outliers that
-            # disagree with each other start the count again
-            cand = self._jump_candidate
-            if cand is None or self.jump_run == 0 or math.hypot(
-                    sample_u[0] - cand[0], sample_u[1] - cand[1]) > thr or abs(
-                    sample_u[2] - cand[2]) > cfg.jump_rad:
-                self.jump_run = 0
-            self._jump_candidate = sample_u
-            self.jump_run += 1
-            if self.jump_run >= cfg.jump_accept_after:
-                c.jumps_accepted += 1
-                self._reinit_at(sample_u)
-                self._set_distinct(sample_u, t_s)
-                return False
-            c.jumps_refused += 1
-            return True
-        return False
+        vx, vy = body_to_ned(self.eta_hat_u[2], u, v)
+        return (ld[0] + dt * vx, ld[1] + dt * vy, ld[2] + dt * r)
 
     def _dead_reckon_to(self, t_s, count=True):
         dt = t_s - self.t_state
@@ -438,8 +471,8 @@ class PoseEstimator:
             self.mode = LOST
             self.counters.lost += 1
 
-    def _measure(self, dt, sample_u, t_s, new_capture, skip_dt=False):
-        self._update(0.0 if skip_dt else dt, sample_u, new_capture)
+    def _measure(self, dt, sample_u, t_s, new_capture):
+        self._update(dt, sample_u, new_capture)
         self.t_state = t_s
 
     def _refused(self, t_s, reason):
@@ -454,54 +487,52 @@ class PoseEstimator:
         with a valid new stamp: answered with the dead-reckoned estimate at its stamp, so that
         bad samples leave no gap in the estimates; when they last longer than silence_s the
         estimate is flagged dead reckoning (and lost after dead_reckoning_limit_s)."""
+        t_last = self.t_last
         if (self.mode == INIT or self.t_state is None or not math.isfinite(t_s)
-                or (self.t_last is not None and t_s <= self.t_last) or t_s < self.t_state):
+                or (t_last is not None and t_s <= t_last) or t_s < self.t_state):
             return self._refused(t_s, reason)
-        if t_s - max(self.t_last, self._t_seen) > self.config.max_stamp_jump_s:
-            self.counters.refused_stamp_jump += 1
+        if self.stamps.far_ahead(t_s):
             return self._refused(t_s, reason + "; stamp far ahead of the stream")
-        self._t_seen = t_s
-        if t_s - self.t_last > self.config.silence_s and self.mode not in (
-                DEAD_RECKONING, LOST, FROZEN):
-            self.counters.silences += 1
-            self.mode = DEAD_RECKONING
-            self.dr_since = self.t_state
-        self._dead_reckon_to(t_s, count=self.mode in (DEAD_RECKONING, LOST, FROZEN))
+        self.stamps.t_seen = t_s
+        if t_s - t_last > self.config.silence_s:
+            self._silence()
+        self._dead_reckon_to(t_s, count=MODE_TABLE[self.mode].reckoning)
         return self._estimate(t_s, accepted=False, reason=reason)
+
+    def _published_velocity(self, t_s, nu):
+        """The published velocity never changes faster than the acceleration limits, also when
+        the state is rewound at a freeze or re-initialised at a recovery (half as fast,
+        recovery_accel_factor, while recovering)."""
+        if self._nu_out is None or self._t_out is None:
+            return nu
+        if t_s > self._t_out:
+            cfg = self.config
+            scale = (t_s - self._t_out) * cfg.accel_limit_rate_hz
+            if self.mode == RECOVERING:
+                scale *= cfg.recovery_accel_factor
+            return slew(self._nu_out, nu, cfg.accel_limit, scale)
+        return self._nu_out
+
+    def _record_velocity_change(self, t_s, nu):
+        """counters.max_dnu_per_sample: the largest change of the published velocity per sample
+        of accel_limit_rate_hz (the unit of Table 4.3)."""
+        if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
+            k = (1.0 / self.config.accel_limit_rate_hz) / (t_s - self._t_out)
+            m = self.counters.max_dnu_per_sample
+            o = self._nu_out
+            for i in range(3):
+                x = abs(nu[i] - o[i]) * k
+                if x > m[i]:
+                    m[i] = x
 
     def _estimate(self, t_s, accepted=True, reason="", answered=True):
         e = self.eta_hat_u
         dr = 0.0 if self.dr_since is None else max(0.0, t_s - self.dr_since)
         nu = tuple(self.nu_hat)
-        if self.config.kind != "plain":
-            # The published velocity never changes faster than the acceleration limits, also
-            # when the state is rewound at a freeze or re-initialised at a recovery.
-            if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
-                scale = (t_s - self._t_out) * 100.0
-                if self.mode == RECOVERING:
-                    scale *= self.config.recovery_accel_factor
-                l0, l1, l2 = self.config.accel_limit
-                l0, l1, l2 = l0 * scale, l1 * scale, l2 * scale
-                o0, o1, o2 = self._nu_out
-                nu = (o0 + _clamp(nu[0] - o0, l0), o1 + _clamp(nu[1] - o1, l1),
-                      o2 + _clamp(nu[2] - o2, l2))
-            elif self._nu_out is not None and self._t_out is not None:
-                nu = self._nu_out
-        if self._nu_out is not None and self._t_out is not None and t_s > self._t_out:
-            # the largest change of the published velocity per 100 Hz sample
-            k = 0.01 / (t_s - self._t_out)
-            m = self.counters.max_dnu_per_sample
-            o = self._nu_out
-            x = abs(nu[0] - o[0]) * k
-            if x > m[0]:
-                m[0] = x
-            x = abs(nu[1] - o[1]) * k
-            if x > m[1]:
-                m[1] = x
-            x = abs(nu[2] - o[2]) * k
-            if x > m[2]:
-                m[2] = x
-        if not _plausible(e, nu, self.config.max_position_m):
+        if self.slews_published:
+            nu = self._published_velocity(t_s, nu)
+        self._record_velocity_change(t_s, nu)
+        if not checks.plausible(e, nu, self.config):
             # never publish a non-finite or impossible state: start again from the next sample
             self.counters.state_resets += 1
             self.reset()
@@ -509,19 +540,27 @@ class PoseEstimator:
                             "state not plausible: estimator reset", answered=False)
         if self._t_out is None or t_s >= self._t_out:
             self._nu_out, self._t_out = nu, t_s
-        mode = self.mode
-        if self.capture_hz is None and mode in (NORMAL, RECOVERING):
-            mode = LEARNING
-        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, mode, accepted, reason, dr, answered)
+        return Estimate(t_s, (e[0], e[1], ssa(e[2])), nu, self.reported_mode, accepted, reason,
+                        dr, answered)
+
+    @property
+    def reported_mode(self) -> str:
+        """The mode as published: ``learning`` for normal and recovering while the capture
+        rate is not known."""
+        if self.capture_hz is None and MODE_TABLE[self.mode].shown_learning:
+            return LEARNING
+        return self.mode
+
+    def _derivative_name(self) -> str:
+        return "-"
 
     def diagnostics(self) -> dict:
         d = self.counters.as_dict()
         lr = self.learner
-        mode = LEARNING if self.learning and self.mode in (NORMAL, RECOVERING) else self.mode
-        d.update(mode=mode, kind=self.config.kind,
-                 derivative=self.config.derivative if self.config.kind == "thesis" else "-",
+        d.update(mode=self.reported_mode, kind=self.config.kind,
+                 derivative=self._derivative_name(),
                  freeze_threshold=self.freeze_run,
-                 variance_test_failed=self.var_failed,
+                 variance_test_failed=self.variance.failed,
                  capture_rate_hz=self.capture_hz if self.capture_hz is not None else "learning",
                  capture_rate_learned_hz=lr.rate_hz if lr.rate_hz is not None else "unknown",
                  capture_rate_configured_hz=(self.capture_configured
@@ -530,20 +569,45 @@ class PoseEstimator:
                  capture_holds=lr.evidence(whole=False))
         return d
 
+    # ---------------------------------------------------------------- the filter's hooks
+    @abc.abstractmethod
+    def _init_state(self): ...
+
+    @abc.abstractmethod
+    def _start(self, eta_u): ...
+
+    @abc.abstractmethod
+    def _update(self, dt, m, new_capture): ...
+
+    @abc.abstractmethod
+    def _predict(self, dt): ...
+
+    @abc.abstractmethod
+    def _reinit(self): ...
+
+    def _reinit_at(self, sample_u):
+        """Re-initialise on recovery at the new sample (default: (4.10)-(4.11))."""
+        self._reinit()
+
+    @abc.abstractmethod
+    def _get_state(self): ...
+
+    @abc.abstractmethod
+    def _set_state(self, s): ...
+
 
 class DerivativeFilter(PoseEstimator):
     """Kind ``thesis``: Section 4.3.1's estimator with the derivative filter named by
-    ``config.derivative`` - ``tracking`` (default, :meth:`_update_per_capture`) or
-    ``smoothing`` (the thesis' eqs. (4.4)-(4.7), :meth:`_update_per_sample`) - and Table 4.3's
-    limits. Kind ``plain``: eqs. (4.4)-(4.7) alone (no limits, no freeze handling). The
-    capture-rate learning, the freeze, jump and variance tests, dead reckoning and recovery are
-    the frame's (:class:`PoseEstimator`) and this class's, the same for both derivatives."""
+    ``config.derivative`` - ``tracking`` (default, :func:`.filters.tracking_update`) or
+    ``smoothing`` (the thesis' eqs. (4.4)-(4.7), :func:`.filters.smoothing_update`) - and Table
+    4.3's limits. The capture-rate learning, the freeze, jump and variance tests, dead reckoning
+    and recovery are the frame's (:class:`PoseEstimator`), the same for both derivatives."""
 
     def _init_state(self):
         cfg = self.config
-        # eqs. (4.4)-(4.7) at every sample: kind plain, or kind thesis with derivative smoothing
-        self._per_sample = cfg.kind == "plain" or cfg.derivative == "smoothing"
-        self._limited = cfg.kind != "plain"          # Table 4.3's limits
+        # eqs. (4.4)-(4.7) at every sample (derivative smoothing; kind plain) or per capture
+        self._per_sample = cfg.derivative == "smoothing"
+        self._limited = True              # Table 4.3's limits
         self.eta_f = (0.0, 0.0, 0.0)      # filtered pose (unwrapped heading)
         self.deta_f = (0.0, 0.0, 0.0)     # filtered NED derivative
         self.nu_hat = (0.0, 0.0, 0.0)
@@ -552,6 +616,9 @@ class DerivativeFilter(PoseEstimator):
         self._gains_h, self._gains = None, None
         self._offset = (0.0, 0.0, 0.0)    # published minus filtered pose after a recovery
         self._acc = (0.0, 0.0, 0.0)       # NED acceleration state (tracking, order 3)
+
+    def _derivative_name(self) -> str:
+        return self.config.derivative
 
     def _start(self, eta):
         self.eta_f = self.eta_hat_u = (eta[0], eta[1], eta[2])
@@ -580,64 +647,32 @@ class DerivativeFilter(PoseEstimator):
         self._since_capture = 0.0
 
     def _update_per_capture(self, h, m):
-        """Derivative ``tracking`` (the default): the filter, once per capture, h (s) after the
-        previous one. Not the thesis' filter (that is ``smoothing``, :meth:`_update_per_sample`).
+        """Derivative ``tracking`` (the default): the filter once per capture, h (s) after the
+        previous one (:func:`.filters.tracking_update`). Not the thesis' filter (that is
+        ``smoothing``).
 
         The thesis' (4.4)-(4.7) smooth the pose and differentiate it at every 100 Hz sample,
         held repeats included: their bandwidth in time depends on the capture rate (a hold of 5
         samples at 20 Hz is differentiated as a step), and the velocity lags by the time
         constants of the two smoothings (about 0.2 s). Here the filtered pose eta_f, its NED
         derivative d(eta_f) and (``tracking_order`` 3, the default) its NED acceleration form a
-        tracking filter (alpha-beta-gamma) updated with each new capture only:
-
-            predicted:  eta_f- = eta_f + h d(eta_f) + h^2/2 dd(eta_f),  d(eta_f)- = ...
-            innovation: y~ = y - eta_f-            (heading unwrapped)
-            eta_f = eta_f- + alpha y~,  d(eta_f) = d(eta_f)- + (beta / h) y~,
-            dd(eta_f) = dd(eta_f) + (2 gamma / h^2) y~
-
-        with all poles at q = exp(-omega h): alpha = 1 - q^3, gamma = (1 - q)^3 / 2, beta = 2 -
-        3 q + q^3 - gamma (order 2: alpha = 1 - q^2, beta = (1 - q)^2, no acceleration), omega =
-        ``bandwidth_rad_s`` per DOF of eta_f (x, y, psi). The poles are fixed in continuous
-        time, so the filter is the same at any capture rate; with the acceleration state the
-        velocity does not lag behind a constant acceleration (the thesis filter lags by about
-        0.2 s, the order-2 filter by 2 / omega).
-        nu^ = R(psi_f)^T d(eta_f) (4.7), limited by Table 4.3 per 100 Hz sample (h rate_hz of
-        them per capture); the published velocity is slewed at the per-sample limit in between
-        (``_estimate``)."""
+        tracking filter (alpha-beta-gamma) updated with each new capture only, all poles at
+        q = exp(-omega h), omega = ``bandwidth_rad_s`` per DOF of eta_f (x, y, psi). The poles
+        are fixed in continuous time, so the filter is the same at any capture rate; with the
+        acceleration state the velocity does not lag behind a constant acceleration (the thesis
+        filter lags by about 0.2 s, the order-2 filter by 2 / omega).
+        nu^ = R(psi_f)^T d(eta_f) (4.7), limited by Table 4.3 per sample of the stream (h
+        rate_hz of them per capture); the published velocity is slewed at the per-sample limit
+        in between (``_published_velocity``)."""
         cfg = self.config
         if h <= 0.0:
             return
-        n = h * cfg.rate_hz
         if h != self._gains_h:
             self._gains_h = h
-            gains = []
-            for w in cfg.bandwidth_rad_s:
-                q = math.exp(-w * h)
-                if cfg.tracking_order == 3:
-                    g = (1.0 - q) ** 3 / 2.0
-                    gains.append((1.0 - q ** 3, (2.0 - 3.0 * q + q ** 3 - g) / h,
-                                  2.0 * g / (h * h)))
-                else:
-                    gains.append((1.0 - q * q, (1.0 - q) * (1.0 - q) / h, 0.0))
-            self._gains = gains
-        (a0, k0, j0), (a1, k1, j1), (a2, k2, j2) = self._gains
-        f0, f1, f2 = self.eta_f
-        g0, g1, g2 = self.deta_f
-        c0, c1, c2 = self._acc
-        hh = 0.5 * h * h
-        p = (f0 + h * g0 + hh * c0, f1 + h * g1 + hh * c1, f2 + h * g2 + hh * c2)
-        e = (m[0] - p[0], m[1] - p[1], m[2] - p[2])
-        ef = (p[0] + a0 * e[0], p[1] + a1 * e[1], p[2] + a2 * e[2])
-        d = (g0 + h * c0 + k0 * e[0], g1 + h * c1 + k1 * e[1], g2 + h * c2 + k2 * e[2])
-        self._acc = (c0 + j0 * e[0], c1 + j1 * e[1], c2 + j2 * e[2])
-        psi = ef[2]
-        c, s = math.cos(psi), math.sin(psi)
-        nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                   # (4.7)
-        l0, l1, l2 = cfg.accel_limit
-        n0, n1, n2 = self.nu_hat
-        nu = (n0 + _clamp(nu[0] - n0, l0 * n), n1 + _clamp(nu[1] - n1, l1 * n),
-              n2 + _clamp(nu[2] - n2, l2 * n))
-        d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
+            self._gains = tracking_gains(h, cfg.bandwidth_rad_s, cfg.tracking_order)
+        ef, d, self._acc, nu = tracking_update(self.eta_f, self.deta_f, self._acc, self.nu_hat,
+                                               m, h, self._gains, cfg.accel_limit,
+                                               h * cfg.rate_hz)
         o = self._decay_offset(h)
         self.eta_f, self.deta_f, self.nu_hat = ef, d, nu
         self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
@@ -646,54 +681,29 @@ class DerivativeFilter(PoseEstimator):
         """The recovery offset (dead-reckoned minus measured pose at the recovery) moved toward
         zero by at most recovery_rate * dt: the published pose absorbs the dead-reckoning error
         gradually, not in a step that would kick the controller."""
-        o = self._offset
-        if o[0] or o[1] or o[2]:
-            lim = self.config.recovery_rate
-            o = tuple(min(max(0.0, o[i] - lim[i] * dt), o[i] + lim[i] * dt) if o[i] > 0.0 else
-                      max(min(0.0, o[i] + lim[i] * dt), o[i] - lim[i] * dt) for i in range(3))
-            self._offset = o
-        return o
+        self._offset = decay_offset(self._offset, self.config.recovery_rate, dt)
+        return self._offset
 
     def _update_per_sample(self, dt, m):
-        """Derivative ``smoothing``: the thesis' filter, eqs. (4.4)-(4.7), at every sample
-        (held repeats included), dt (s) after the previous one (h = 0.01 s on a 100 Hz stream):
-
-            eta_f(n)  = a eta_m(n) + (1 - a) eta_f(n-1)                         (4.4)
-            d(eta)    = (eta_f(n) - eta_f(n-1)) / h                             (4.5)
-            d(eta_f)(n) = b d(eta) + (1 - b) d(eta_f)(n-1)                      (4.6)
-            nu^       = R(psi_f)^T d(eta_f)(n)                                  (4.7)
-
-        with a, b per 100 Hz sample (``a``, ``b``) and the heading unwrapped. Kind ``thesis``
-        limits the change of nu^ to Table 4.3's per 100 Hz sample (scaled by dt) and keeps the
-        limited value in the filter (d(eta_f) = R nu^); kind ``plain`` (the lab's original
-        filter) has no limits. After a recovery the published pose carries the decaying offset
-        of :meth:`_reinit_at`, as with ``tracking``."""
+        """Derivative ``smoothing``: the thesis' filter, eqs. (4.4)-(4.7)
+        (:func:`.filters.smoothing_update`), at every sample (held repeats included), dt (s)
+        after the previous one (h = 0.01 s on a 100 Hz stream), a, b per 100 Hz sample and the
+        heading unwrapped. Kind ``thesis`` limits the change of nu^ to Table 4.3's per sample
+        of accel_limit_rate_hz (scaled by dt) and keeps the limited value in the filter; kind
+        ``plain`` has no limits. After a recovery the published pose carries the decaying
+        offset of :meth:`_reinit_at`, as with ``tracking``."""
         cfg = self.config
-        a, b = cfg.a, cfg.b
-        a1 = 1.0 - a
-        f0, f1, f2 = self.eta_f
-        ef = (a * m[0] + a1 * f0, a * m[1] + a1 * f1, a * m[2] + a1 * f2)          # (4.4)
-        if dt <= 0.0:
+        if self._limited:
+            ef, d, nu = smoothing_update(self.eta_f, self.deta_f, self.nu_hat, m, dt, cfg.a,
+                                         cfg.b, cfg.accel_limit, dt * cfg.accel_limit_rate_hz)
+        else:
+            ef, d, nu = smoothing_update(self.eta_f, self.deta_f, self.nu_hat, m, dt, cfg.a,
+                                         cfg.b)
+        if d is None:
             o = self._offset
             self.eta_f = ef
             self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
             return
-        inv = 1.0 / dt
-        b1 = 1.0 - b
-        g0, g1, g2 = self.deta_f
-        d = (b * (ef[0] - f0) * inv + b1 * g0, b * (ef[1] - f1) * inv + b1 * g1,   # (4.5)
-             b * (ef[2] - f2) * inv + b1 * g2)                                     # (4.6)
-        psi = ef[2]
-        c, s = math.cos(psi), math.sin(psi)
-        nu = (c * d[0] + s * d[1], -s * d[0] + c * d[1], d[2])                       # (4.7)
-        if self._limited:
-            # Table 4.3: the largest change per 100 Hz sample, scaled by dt
-            scale = dt * 100.0
-            l0, l1, l2 = self.config.accel_limit
-            n0, n1, n2 = self.nu_hat
-            nu = (n0 + _clamp(nu[0] - n0, l0 * scale), n1 + _clamp(nu[1] - n1, l1 * scale),
-                  n2 + _clamp(nu[2] - n2, l2 * scale))
-            d = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
         o = self._decay_offset(dt)
         self.eta_f, self.deta_f, self.nu_hat = ef, d, nu
         self.eta_hat_u = (ef[0] + o[0], ef[1] + o[1], ef[2] + o[2])
@@ -703,30 +713,27 @@ class DerivativeFilter(PoseEstimator):
         derivatives; with ``tracking`` order 3, nu^ follows its fading acceleration state)."""
         x, y, p = self.eta_hat_u
         u, v, r = self.nu_hat
-        c, s = math.cos(p), math.sin(p)
+        vx, vy = body_to_ned(p, u, v)
         o0 = self._offset
         o = self._decay_offset(dt)
-        self.eta_hat_u = (x + dt * (c * u - s * v) + o[0] - o0[0],
-                          y + dt * (s * u + c * v) + o[1] - o0[1], p + dt * r + o[2] - o0[2])
+        self.eta_hat_u = (x + dt * vx + o[0] - o0[0], y + dt * vy + o[1] - o0[1],
+                          p + dt * r + o[2] - o0[2])
         self._since_capture += dt
         a = self._acc
         if a[0] or a[1] or a[2]:
             # the velocity follows the estimated acceleration between captures; while dead
             # reckoning that acceleration fades with dr_accel_fade_s (a manoeuvre ends)
             k = dt
-            if self.mode in (FROZEN, DEAD_RECKONING, LOST) and self.dr_since is not None:
+            if MODE_TABLE[self.mode].reckoning and self.dr_since is not None:
                 k *= math.exp(-max(0.0, self.t_state - self.dr_since)
                               / self.config.dr_accel_fade_s)
-            self.nu_hat = (u + k * (c * a[0] + s * a[1]), v + k * (-s * a[0] + c * a[1]),
-                           r + k * a[2])
+            au, av = ned_to_body(p, a[0], a[1])
+            self.nu_hat = (u + k * au, v + k * av, r + k * a[2])
 
     def _reinit(self):
         """(4.10)-(4.11): eta_f(n-1) = eta^(n-1), d(eta_f)(n-1) = R(psi^) nu^(n-1)."""
-        p = self.eta_hat_u[2]
-        c, s = math.cos(p), math.sin(p)
-        u, v, r = self.nu_hat
         self.eta_f = self.eta_hat_u
-        self.deta_f = (c * u - s * v, s * u + c * v, r)
+        self.deta_f = deta_from_nu(self.eta_hat_u[2], self.nu_hat)
         self._since_capture = 0.0
         self._offset = (0.0, 0.0, 0.0)
         self._acc = (0.0, 0.0, 0.0)
@@ -736,22 +743,37 @@ class DerivativeFilter(PoseEstimator):
         (the dead-reckoned velocity), eta_f = y, and the difference eta^ - y kept as an offset
         of the published pose that decays at recovery_rate. The filter itself is never pulled
         by the dead-reckoning error (a clipped innovation would bias its velocity). The same for
-        both derivatives; kind plain re-initialises as (4.10)-(4.11) print."""
-        if self.config.kind == "plain":
-            self._reinit()
-            return
+        both derivatives (kind plain re-initialises as (4.10)-(4.11) print)."""
         e = self.eta_hat_u
-        p = e[2]
-        c, s = math.cos(p), math.sin(p)
-        u, v, r = self.nu_hat
         # the heading offset wrapped: a heading that came back through +-pi (a flipped rigid
         # body accepted as a persisting jump, and back) differs by 2 pi in the unwrapped
         # heading, which is no offset at all; unwrapped, it would turn the published
         # heading once round at recovery_rate
         self._offset = (e[0] - sample_u[0], e[1] - sample_u[1], ssa(e[2] - sample_u[2]))
         self.eta_f = tuple(sample_u)
-        self.deta_f = (c * u - s * v, s * u + c * v, r)
+        self.deta_f = deta_from_nu(e[2], self.nu_hat)
         self._since_capture = 0.0
+
+
+class PlainFilter(DerivativeFilter):
+    """Kind ``plain``: the lab's original derivative filter, eqs. (4.4)-(4.7) at every sample
+    with no limits, no freeze test, no jump test and no slew of the published velocity; a
+    recovery re-initialises as (4.10)-(4.11) print. For comparison with kind ``thesis``."""
+
+    uses_freeze_test = False
+    uses_jump_test = False
+    slews_published = False
+
+    def _init_state(self):
+        super()._init_state()
+        self._per_sample = True
+        self._limited = False
+
+    def _derivative_name(self) -> str:
+        return "-"
+
+    def _reinit_at(self, sample_u):
+        self._reinit()
 
 
 class ModelObserver(PoseEstimator):
@@ -763,9 +785,9 @@ class ModelObserver(PoseEstimator):
 
     y~ = y - eta^ (heading wrapped), K1 = 2 zeta omega, K2 = omega^2 per DOF, K3 the bias gain;
     b^ is a slowly varying NED force. Corrections are applied only when a new capture arrives
-    (held repeats carry no new information), scaled by the time since the last new capture.
-    Without a measurement (frozen, silent, refused) it predicts with the model and the applied
-    force: dead reckoning that knows the thrust.
+    (held repeats carry no new information), scaled by the time since the last new capture (at
+    most ``obs_max_correction_s``). Without a measurement (frozen, silent, refused) it predicts
+    with the model and the applied force: dead reckoning that knows the thrust.
     """
 
     def _init_state(self):
@@ -790,13 +812,18 @@ class ModelObserver(PoseEstimator):
     def _predict(self, dt):
         x, y, p = self.eta_hat_u
         u, v, r = self.nu_hat
-        c, s = math.cos(p), math.sin(p)
         bx, by, bn = self.b_hat
         t = self.tau_body
+        # tau + R(psi)^T b^ written out (not csad_model.frames.ned_to_body): the sum is taken
+        # term by term, (tau_x + c b_x) + s b_y, as the observer's published numbers (and the
+        # twin-equality references) were made; the helper's (tau_x + (c b_x + s b_y)) differs
+        # in the last bit. tests/estimator/test_structure.py holds the two equal to rounding.
+        c, s = math.cos(p), math.sin(p)
         fx = t[0] + c * bx + s * by
         fy = t[1] - s * bx + c * by
         a = self.model.nu_dot_xyz(u, v, r, fx, fy, t[2] + bn)
-        self.eta_hat_u = (x + dt * (c * u - s * v), y + dt * (s * u + c * v), p + dt * r)
+        vx, vy = body_to_ned(p, u, v)
+        self.eta_hat_u = (x + dt * vx, y + dt * vy, p + dt * r)
         self.nu_hat = (u + dt * a[0], v + dt * a[1], r + dt * a[2])
         self._t_since_capture += dt
 
@@ -806,7 +833,8 @@ class ModelObserver(PoseEstimator):
         if not new_capture:
             return
         cfg = self.config
-        h = min(self._t_since_capture, 0.2) if self._t_since_capture > 0.0 else dt
+        h = (min(self._t_since_capture, cfg.obs_max_correction_s) if self._t_since_capture > 0.0
+             else dt)
         self._t_since_capture = 0.0
         if h <= 0.0:
             return
@@ -815,20 +843,26 @@ class ModelObserver(PoseEstimator):
         w, z, kb = cfg.obs_omega, cfg.obs_zeta, cfg.obs_bias_gain
         k1 = tuple(2.0 * z[i] * w[i] for i in range(3))
         k2 = tuple(w[i] * w[i] for i in range(3))
-        p = e[2]
-        c, s = math.cos(p), math.sin(p)
-        cx, cy, cn = k2[0] * yt[0], k2[1] * yt[1], k2[2] * yt[2]
+        cu, cv = ned_to_body(e[2], k2[0] * yt[0], k2[1] * yt[1])
+        cn = k2[2] * yt[2]
         self.eta_hat_u = tuple(e[i] + h * k1[i] * yt[i] for i in range(3))
         u, v, r = self.nu_hat
-        self.nu_hat = (u + h * (c * cx + s * cy), v + h * (-s * cx + c * cy), r + h * cn)
+        self.nu_hat = (u + h * cu, v + h * cv, r + h * cn)
         self.b_hat = tuple(self.b_hat[i] + h * kb[i] * yt[i] for i in range(3))
 
     def _reinit(self):
         self._t_since_capture = 0.0
 
 
+#: the class of each ``EstimatorConfig.kind``
+KIND_CLASSES = {"thesis": DerivativeFilter, "plain": PlainFilter, "observer": ModelObserver}
+
+
 def make_estimator(config: EstimatorConfig, model=None) -> PoseEstimator:
     """The estimator named by ``config.kind``."""
-    if config.kind == "observer":
-        return ModelObserver(config, model)
-    return DerivativeFilter(config, model)
+    try:
+        cls = KIND_CLASSES[config.kind]
+    except KeyError:
+        raise ValueError(f"unknown estimator kind {config.kind!r}; expected one of "
+                         f"{', '.join(KIND_CLASSES)}") from None
+    return cls(config, model)

@@ -2,9 +2,12 @@
 
 Subscribes ``qualisys/pose`` (remap it to a real driver's topic) and ``control/tau`` (for the
 model-based observer); publishes ``state/estimate`` (nav_msgs/Odometry, twist in the body frame)
-for every accepted input, stamped with the input's stamp, and ``/diagnostics`` with the mode and
-the counters. The pose covariance says how much to trust the estimate: small in normal mode,
-growing while dead reckoning, ``LOST_VARIANCE`` (1e4) when lost.
+for every answered input (``Estimate.answered``: accepted, or refused for its content and
+answered dead-reckoned), stamped with the input's stamp, and ``/diagnostics`` with the mode and
+the counters. The pose covariance says how much to trust the estimate (the core's
+``variances``): small in normal mode, growing while dead reckoning, ``LOST_VARIANCE`` (1e4) when
+lost. All the mathematics and every policy are the core's (:mod:`.core`, :mod:`.checks`); this
+file converts messages, keeps the node's clock checks and publishes.
 
 A watchdog publishes flagged dead-reckoned estimates during silence: always on wall time; on
 simulated time only with ``node.watchdog_in_sim`` (in lockstep a drop-out answers nothing and the
@@ -39,13 +42,13 @@ from csad_common.msgs import (LOST_VARIANCE, WORLD, odom_msg, s_to_stamp, stamp_
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, REALTIME_INPUT
-from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, OLD, check_stamp, s_to_ns
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, OLD, check_stamp, ns_to_s, s_to_ns
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
 
 from .config import EstimatorConfig
-from .core import LOST, make_estimator
+from .core import make_estimator
 
 
 @dataclass(frozen=True)
@@ -63,14 +66,6 @@ class EstimatorNodeConfig:
 
 def msg_ns(msg) -> int:
     return stamp_to_ns(msg.header.stamp)
-
-
-def variances(est):
-    """Pose and twist variances that say how far to trust an estimate."""
-    if est.mode == LOST:
-        return (LOST_VARIANCE,) * 3, (LOST_VARIANCE,) * 3
-    base = 1e-6 + (0.02 * est.dead_reckoning_s) ** 2
-    return (base, base, base * 0.1), (1e-6, 1e-6, 1e-6)
 
 
 class EstimatorNode(Node):
@@ -178,7 +173,7 @@ class EstimatorNode(Node):
     def _estimate_pose(self, msg: PoseStamped):
         cfg = self.node_params.config
         ns = msg_ns(msg)
-        t = ns * 1e-9
+        t = ns_to_s(ns)
         if self.last_t is not None and t < self.last_t - cfg.clock_jump_s:
             self.get_logger().warning(f"clock jumped back from {self.last_t:.3f} s to {t:.3f} s: "
                                       "estimator reset")
@@ -198,13 +193,13 @@ class EstimatorNode(Node):
         self._publish(est, msg.header.stamp)
 
     def _publish(self, est, stamp):
-        pv, tv = variances(est)
+        pv, tv = self.core.variances(est, LOST_VARIANCE)
         self.pub_est.publish(odom_msg(est.eta_ned, est.nu_body, stamp, pv, tv))
         self.published += 1
 
     def _on_watchdog(self):
         now = self.get_clock().now()
-        est = self.core.tick(now.nanoseconds * 1e-9)
+        est = self.core.tick(ns_to_s(now.nanoseconds))
         if est is not None:
             self._publish(est, s_to_stamp(est.t_s))
 

@@ -21,7 +21,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from csad_common.bag import BagError, BagReader, BagWriter, qos_dict
+from csad_common.cli import user_args
 from csad_model.config import ConfigError, build
+from csad_model.timebase import join_ns, ns_to_s
 
 from .config import EstimatorConfig
 from .core import make_estimator
@@ -99,13 +101,10 @@ def _find(topics, rel):
 
 
 def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
-    from geometry_msgs.msg import PoseStamped, WrenchStamped
-    from rclpy.serialization import deserialize_message, serialize_message
-
-    from csad_common import diagnostics as dg
-    from csad_common.msgs import odom_msg, pose_to_eta, s_to_stamp, stamp_to_s, wrench_to_tau
-
-    from .node import variances
+    """The bag through the estimator core (no rclpy unless ``out`` is written or a message is
+    not in the plain CDR layout): the same calls in the same order as the node, the same
+    publish rule (``Estimate.answered``) and the same variances (the core's)."""
+    from csad_common import cdr
 
     reader = BagReader(bag)
     t0 = time.perf_counter()
@@ -127,6 +126,10 @@ def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
     res = ReplayResult(error=reader.error)
     writer = None
     if out is not None:
+        from rclpy.serialization import serialize_message
+
+        from csad_common import diagnostics as dg
+        from csad_common.msgs import LOST_VARIANCE, ns_to_stamp, odom_msg, s_to_stamp
         writer = BagWriter(out)
         writer.add_topic(pose_topic, "geometry_msgs/msg/PoseStamped", [qos_dict()])
         writer.add_topic(est_topic, "nav_msgs/msg/Odometry", [qos_dict()])
@@ -135,23 +138,33 @@ def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
             writer.add_topic(tau_topic, "geometry_msgs/msg/WrenchStamped", [qos_dict()])
     next_diag = None
     t_first = known_after = None
-    from csad_common import cdr
 
     def pose_of(data):
+        """(t_s, (x, y, qx, qy, qz, qw), t_ns) of a PoseStamped."""
         try:
             sec, nsec, x, y, _z, qx, qy, qz, qw = cdr.pose_stamped(data)
         except ValueError:
+            from geometry_msgs.msg import PoseStamped
+            from rclpy.serialization import deserialize_message
+
+            from csad_common.msgs import stamp_to_ns
             p = deserialize_message(data, PoseStamped)
             o = p.pose.orientation
-            return (stamp_to_s(p.header.stamp), (p.pose.position.x, p.pose.position.y, o.x, o.y,
-                                                 o.z, o.w), p.header.stamp)
-        return sec + nsec * 1e-9, (x, y, qx, qy, qz, qw), (sec, nsec)
+            t_ns = stamp_to_ns(p.header.stamp)
+            return (ns_to_s(t_ns), (p.pose.position.x, p.pose.position.y, o.x, o.y, o.z, o.w),
+                    t_ns)
+        t_ns = join_ns(sec, nsec)
+        return ns_to_s(t_ns), (x, y, qx, qy, qz, qw), t_ns
 
     def tau_of(data):
         try:
             _s, _n, fx, fy, _fz, _tx, _ty, tz = cdr.wrench_stamped(data)
             return (fx, fy, tz)
         except ValueError:
+            from geometry_msgs.msg import WrenchStamped
+            from rclpy.serialization import deserialize_message
+
+            from csad_common.msgs import wrench_to_tau
             return wrench_to_tau(deserialize_message(data, WrenchStamped))
 
     for m in msgs:
@@ -162,7 +175,7 @@ def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
             continue
         if m.topic != pose_topic:
             continue
-        t, pose, stamp = pose_of(m.data)
+        t, pose, t_ns = pose_of(m.data)
         res.samples += 1
         est = core.step_pose(t, *pose)
         if t_first is None:
@@ -175,12 +188,9 @@ def replay_offline(bag, config: EstimatorConfig, out=None) -> ReplayResult:
             continue
         res.estimates.append((t, est.eta_ned, est.nu_body, est.mode))
         if writer:
-            pv, tv = variances(est)
-            if isinstance(stamp, tuple):
-                from builtin_interfaces.msg import Time
-                stamp = Time(sec=stamp[0], nanosec=stamp[1])
+            pv, tv = core.variances(est, LOST_VARIANCE)
             writer.write(est_topic, m.t_ns, serialize_message(
-                odom_msg(est.eta_ned, est.nu_body, stamp, pv, tv)))
+                odom_msg(est.eta_ned, est.nu_body, ns_to_stamp(t_ns), pv, tv)))
             if next_diag is None or t >= next_diag:
                 next_diag = t + 1.0
                 d = core.diagnostics()
@@ -279,9 +289,7 @@ def replay_live(bag, rate: float = 1.0, namespace: str | None = None,
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="replay", description=__doc__.split("\n\n")[1])
     ap.add_argument("bag")
     ap.add_argument("--out", default=None, help="output bag (offline)")
