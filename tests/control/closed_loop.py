@@ -1,13 +1,12 @@
 """A minimal closed loop of the cores for the control proofs: the plant (nominal unless told),
 the controller fed the true state, a fixed target."""
-import math
-
 import numpy as np
 
 import csad_model
 from csad_control.config import ControlConfig
 from csad_control.core import Controller, Target
 from csad_model.config import build
+from csad_model.frames import ned_to_body
 
 MODEL = csad_model.load("lab2")
 
@@ -17,7 +16,10 @@ def config(**kw):
 
 
 def simulate(cfg, target_eta, t_end, *, dt=0.01, eta0=(0.0, 0.0, 0.0), w_ned=(0.0, 0.0, 0.0),
-             callback=None, substeps=1):
+             callback=None, substeps=1, actuator=None, feed_attained=False):
+    """The loop; ``actuator(tau_applied) -> tau`` is what the thrusters give (default: all of
+    it); with ``feed_attained`` the controller is told that force (``set_attained``), as the
+    twin does after the allocator. The log's last three columns are the force that acted."""
     ctl = Controller(cfg, MODEL)
     state = (*eta0, 0.0, 0.0, 0.0)
     target = Target(tuple(target_eta))
@@ -29,12 +31,14 @@ def simulate(cfg, target_eta, t_end, *, dt=0.01, eta0=(0.0, 0.0, 0.0), w_ned=(0.
         res = ctl.step(t, eta, nu, target)
         if callback is not None:
             callback(k, t, eta, nu, ctl, res)
-        out.append((t, *eta, *nu, *res.tau_applied))
-        c, s = math.cos(eta[2]), math.sin(eta[2])
-        w_body = (c * w_ned[0] + s * w_ned[1], -s * w_ned[0] + c * w_ned[1], w_ned[2])
+        tau = res.tau_applied if actuator is None else tuple(actuator(res.tau_applied))
+        if feed_attained:
+            ctl.set_attained(tau, t)
+        out.append((t, *eta, *nu, *tau))
+        w_body = (*ned_to_body(eta[2], w_ned[0], w_ned[1]), w_ned[2])
         for _ in range(substeps):
-            state = csad_model.rk4_step(MODEL, state, res.tau_applied, dt / substeps,
-                                        (1.0, 1.0, 1.0), w_body)
+            state = csad_model.rk4_step(MODEL, state, tau, dt / substeps, (1.0, 1.0, 1.0),
+                                        w_body)
     return ctl, np.array(out)
 
 

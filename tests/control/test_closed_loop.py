@@ -1,4 +1,5 @@
-"""Proofs on the nominal plant: convergence, Lyapunov functions, adaptation, switching."""
+"""Proofs on the nominal plant: Lyapunov functions, adaptation, switching (cores only; the
+whole 4-corner runs are in test_four_corner.py, marked system)."""
 import itertools
 import math
 
@@ -6,25 +7,14 @@ import numpy as np
 import pytest
 
 import csad_model
-from csad_bringup import twin
 from csad_control.core import Target
 from csad_control.laws import kinematics
 
 from closed_loop import MODEL, config, lyapunov_v1_v2, simulate
 
+pytestmark = pytest.mark.core
+
 LAWS = ["npnv", "nplv", "l1", "ii"]
-
-
-@pytest.mark.parametrize("law", LAWS)
-def test_every_law_completes_the_4corner_on_the_nominal_plant(law):
-    """No noise, no uncertainty: each law drives the pose error to the 3 mm / 0.2 deg tolerance
-    at every corner, so the whole test completes."""
-    r = twin.run("nominal", law=law, handling="none", max_time_s=900)
-    assert r.completed
-    assert len(r.leg_switch_steps) == 4
-    # the final pose is at the start corner, within the switching tolerance
-    final = r.log[-1]
-    assert abs(final[1]) < 0.003 and abs(final[2]) < 0.003 and abs(final[3]) < math.radians(0.2)
 
 
 @pytest.mark.parametrize("law", ["npnv", "nplv"])
@@ -155,19 +145,6 @@ def test_switching_between_laws_is_bumpless(a, b, handling):
         limit = np.maximum(cfg_a.switch_step_fraction * np.array(cfg_a.mrs.sat_m),
                            np.max(np.array(steps[:5]), axis=0))
     assert np.all(worst <= limit + 1e-9), (worst, limit)
-
-
-def test_unknown_law_is_refused_and_the_running_one_stays():
-    from csad_control.core import Controller, ControllerError
-    from csad_model.config import ConfigError
-    with pytest.raises(ConfigError, match="unknown law 'l2'; expected one of npnv, nplv, l1, ii"):
-        config(law="l2")
-    ctl = Controller(config(law="l1"), MODEL)
-    bad = config(law="l1").__class__.__new__(config().__class__)
-    object.__setattr__(bad, "__dict__", {**config(law="l1").__dict__, "law": "l2"})
-    with pytest.raises(ControllerError, match="unknown law 'l2'"):
-        ctl.reconfigure(bad)
-    assert ctl.config.law == "l1"
 
 
 def test_non_finite_input_refused_and_adaptive_states_stay_finite():

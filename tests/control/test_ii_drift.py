@@ -16,6 +16,8 @@ from csad_control.core import Controller, Target
 from csad_control.laws import PHI_NAMES
 from csad_model.config import build
 
+pytestmark = pytest.mark.core
+
 MODEL = csad_model.load("lab1")
 I_NR = PHI_NAMES.index("N_r")
 SIGMA_R = 5e-3          # rad/s

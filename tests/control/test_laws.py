@@ -11,6 +11,8 @@ from csad_control.config import CGConfig, MRSConfig, NominalGains
 
 from reference import kinematics as ref_kinematics, nominal_tau as ref_nominal_tau
 
+pytestmark = pytest.mark.core
+
 MODEL = csad_model.load("lab2")
 G = NominalGains()
 

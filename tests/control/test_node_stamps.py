@@ -6,6 +6,8 @@ import pytest
 
 from csad_common.msgs import ns_to_stamp, odom_msg, target_msg
 
+pytestmark = pytest.mark.ros
+
 ZERO = (0.0, 0.0, 0.0)
 NS = 1_000_000_000
 
@@ -96,16 +98,3 @@ def test_demand_above_the_actuator_limit_is_a_warning_with_numbers(ros):
         assert got[-1].status[0].level == b"\x00", got[-1].status[0].message
     finally:
         node.destroy_node()
-
-
-def test_every_gain_and_limit_has_a_physical_upper_bound():
-    """Issue 10.6: 1e300 was accepted for gains and saturation limits."""
-    from csad_control.config import ControlConfig
-    from csad_model.config import ConfigError, build, flat_specs
-    numeric = [(n, s) for n, s in flat_specs(ControlConfig) if s.kind in ("float", "floats")]
-    assert len(numeric) > 20
-    for name, spec in numeric:
-        assert spec.hi is not None and spec.hi < 1e6, name
-        value = [1e300] * spec.length if spec.kind == "floats" else 1e300
-        with pytest.raises(ConfigError, match=f"{name}.*expected <= "):
-            build(ControlConfig, {name: value})

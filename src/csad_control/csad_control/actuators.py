@@ -4,6 +4,12 @@ from __future__ import annotations
 from csad_model import ssa
 
 
+#: Smallest difference (N, N m) between the attained and the applied force that counts as
+#: "the thrusters gave something else": far above an unsaturated allocation's rounding (1e-15),
+#: far below any thrust that matters (the CSAD's thrusters give 1.5 N at most).
+ATTAINED_TOL = 1e-6
+
+
 def _clip(x, lim):
     return -lim if x < -lim else (lim if x > lim else x)
 
@@ -56,6 +62,17 @@ class MagnitudeRateSaturation:
         self.delta = tuple(float(x) for x in tau_applied)
         self._tau_c_prev = None if tau_c is None else tuple(float(x) for x in tau_c)
         self._rate = (0.0, 0.0, 0.0)
+
+    def condition(self, tau_applied, tau_attained, tol: float = ATTAINED_TOL):
+        """Anti-windup on the attained force (issue 17): where the thrusters attained
+        something else than the force applied (by more than ``tol``), the state takes the
+        attained force, so that delta does not run on past what the actuators give (the
+        "conditioning" of the state on the real actuator output). Where they agree (within
+        ``tol``: an unsaturated allocation reproduces the force to rounding), nothing changes,
+        so delta may still exceed sat_m by the MRS's own design."""
+        d = self.delta
+        self.delta = tuple(tau_attained[i] if abs(tau_attained[i] - tau_applied[i]) > tol
+                           else d[i] for i in range(3))
 
     @property
     def output(self):

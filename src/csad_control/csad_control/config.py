@@ -112,6 +112,27 @@ class CGConfig:
                        "10", lo=0.0, lo_open=True, hi=10.0)
 
 
+ATTAINED_SOURCES = ("applied", "topic")
+
+
+@dataclass(frozen=True)
+class AttainedConfig:
+    """Which force the adaptive laws and the MRS integrate with (issue 17).
+
+    L1's predictor (2.57), I&I's adaptation (the update replacing 2.82) and the MRS state
+    (2.34) integrate "the force actually applied over the step". With a generalized-force plant
+    (thesis_sim, lab1) that is the controller's own output. With thrusters it is what the
+    allocator attained after the thrusters' limits (``control/tau_attained``): with a saturated
+    or failed thruster the output is not what acted, and integrating it winds the adaptation up.
+    """
+
+    source: str = param("applied", "force the adaptive laws and the MRS integrate: applied (the "
+                        "controller's own output; no allocator) or topic (control/tau_attained "
+                        "of the previous tick, from the allocator; the applied force when none "
+                        "arrived for that tick, counted as attained_missing)",
+                        choices=ATTAINED_SOURCES)
+
+
 @dataclass(frozen=True)
 class ControlConfig:
     """Everything the controller core needs; built from ROS parameters or a profile YAML."""
@@ -136,12 +157,10 @@ class ControlConfig:
     mrs: MRSConfig = MRSConfig()
     cg: CGConfig = CGConfig()
 
-    def validate(self):
-        if self.law not in LAWS:
-            raise ConfigError(f"unknown law '{self.law}'; expected one of {', '.join(LAWS)}")
-        if self.handling not in HANDLINGS:
-            raise ConfigError(f"unknown handling '{self.handling}'; expected one of "
-                              f"{', '.join(HANDLINGS)}")
+    attained: AttainedConfig = AttainedConfig()
+
+    # ``law`` and ``handling`` are checked once, by their ``choices`` (csad_model.config.build
+    # and the node's parameter sets both check them there); the core relies on it.
 
     @property
     def uses_mrs(self) -> bool:

@@ -7,21 +7,65 @@ Timing (Sections 2.3.1 and 4.1.3): the core is ticked at the estimate rate (100 
 states (L1 predictor, I&I manifold), the command governor and the MRS model advance every tick
 with the force actually applied over the last interval; the law's input is sampled and its
 output recomputed every ``control_period_s`` (10 Hz) and held in between.
+
+"The force actually applied" (issue 17) is the controller's own output with a generalized-force
+plant (``attained.source: applied``), or what the allocator attained for the previous tick after
+the thrusters' limits (``attained.source: topic``; :meth:`Controller.set_attained`), so that a
+saturated or failed thruster does not wind the adaptation up.
+
+Policies (issue 16) live here, not in the node or the twin: :meth:`Controller.command` takes
+the estimate's named state (:class:`EstimateState`); a lost estimate or a refused input
+(:class:`ControllerError`) gives a safe step (the force ramps to zero), counted, with its reason
+kept for /diagnostics. The core never sees covariances: the node decodes the wire.
 """
 from __future__ import annotations
 
+import enum
 import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import csad_model
-from csad_model import ssa
+from csad_model.frames import body_to_ned, ned_to_body
 
 from .actuators import CommandGovernor, MagnitudeRateSaturation, StepLimiter
-from .config import HANDLINGS, LAWS, ControlConfig
+from .config import ControlConfig
 from .laws import IIAdaptation, L1Adaptation, LowPass, kinematics, nominal_tau
 
 ZERO = (0.0, 0.0, 0.0)
+
+#: How close (s) the stamp of an attained force must be to the previous tick's to answer it
+#: (stamps are integer ns; ticks are 10 ms apart).
+ATTAINED_STAMP_TOL_S = 1e-6
+
+
+class EstimateState(enum.Enum):
+    """What the estimator says of its estimate, decoded once from the wire by the node
+    (``node.estimate_state``: pose variance >= csad_common.msgs.LOST_VARIANCE is ``LOST``)
+    or taken from the estimator's mode by the twin (:meth:`from_mode`)."""
+
+    TRACKED = "tracked"     # usable: the laws run on it
+    LOST = "lost"           # the estimator has lost the ship: safe step
+
+    @classmethod
+    def from_mode(cls, mode: str) -> "EstimateState":
+        """The state of an estimator mode name (``csad_estimator``'s ``lost`` is LOST)."""
+        return cls.LOST if mode == "lost" else cls.TRACKED
+
+
+class Demand(NamedTuple):
+    """The applied force against ``actuator_limit`` over a diagnostics window."""
+
+    ticks: int                  # ticks in the window
+    ticks_over: int             # ticks with |tau_applied| above actuator_limit in some DOF
+    peak: tuple                 # peak |tau_applied| per DOF (N, N, N m)
+
+
+@dataclass(slots=True)
+class _DemandWindow:
+    ticks: int = 0
+    ticks_over: int = 0
+    peak: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
 
 class Target(NamedTuple):
@@ -38,8 +82,9 @@ class ControlOutput:
     tau_desired: tuple
     reference: tuple | None          # eta_i when the governor is on
     law_updated: bool
-    safe: bool = False               # ramping to zero (stale or lost estimate)
+    safe: bool = False               # ramping to zero (stale or lost estimate, refused input)
     info: dict = field(default_factory=dict)
+    reason: str = ""                 # why a safe step (empty otherwise)
 
 
 class ControllerError(ValueError):
@@ -75,8 +120,15 @@ class Controller:
         self.switches = 0
         self.resets = 0
         self._safe = False
+        self.safe_reason = ""                     # why the last answer was a safe step
+        self.lost = 0                             # answers to a lost estimate
+        self.law_errors = 0                       # inputs refused by the core (ControllerError)
+        self.safe_steps = 0                       # safe steps, for any reason
+        self.attained_used = 0                    # ticks integrated with the attained force
+        self.attained_missing = 0                 # ... with the applied one: none arrived
+        self._attained = None                     # (tau_body, t_s) of the last attained force
         self.over_limit_ticks = 0                 # applied force above actuator_limit (total)
-        self._window = [0, 0, [0.0, 0.0, 0.0]]    # ticks, ticks over, peak |tau| since taken
+        self._window = _DemandWindow()
 
     def _build_parts(self, cfg):
         self.l1 = L1Adaptation(self.model, cfg.l1)
@@ -93,12 +145,10 @@ class Controller:
         last measurement, w^ = 0, phi^ nominal); the MRS state starts from the force being
         applied; without MRS the applied force then moves towards the new law's force by at most
         ``switch_step_fraction * sat_m`` per tick.
+
+        ``config`` is valid by construction (``csad_model.config.build`` and the node's
+        parameter sets check every choice and range, in one place); nothing is checked here.
         """
-        if config.law not in LAWS:
-            raise ControllerError(f"unknown law '{config.law}'; expected one of {', '.join(LAWS)}")
-        if config.handling not in HANDLINGS:
-            raise ControllerError(f"unknown handling '{config.handling}'; expected one of "
-                                  f"{', '.join(HANDLINGS)}")
         if config.vessel != self.config.vessel:
             self.model = csad_model.load(config.vessel)
             self.me = self.model.m_entries()
@@ -195,22 +245,25 @@ class Controller:
             self._safe = False
             if not cfg.uses_mrs:
                 self.limiter.start(tuple(cfg.switch_step_fraction * m for m in cfg.mrs.sat_m))
+        t_before = self.t_prev
         self.t_prev = t_s
         applied_before = self.tau_applied
+        # the force that acted over the last interval: the attained one when it is the source
+        acted = self._acted(applied_before, t_before) if dt > 0.0 else applied_before
         psi = eta[2]
-        c, s = math.cos(psi), math.sin(psi)
 
-        # -- adaptation over the last interval, with the force actually applied
+        # -- adaptation over the last interval, with the force that acted
         if dt > 0.0 and cfg.law == "l1":
-            self.l1.step(dt, eta, nu, applied_before)
+            self.l1.step(dt, eta, nu, acted)
 
         # -- reference: target, or the governed reference
         if cfg.uses_cg:
             if dt > 0.0:
                 # the rate of the last tick, held by the governor (zero after its reset)
                 self.cg.step(dt, self.cg.deta_i)
-            deta = (c * nu[0] - s * nu[1], s * nu[0] + c * nu[1], nu[2])
-            d_i, dd_i, q, dq = self.cg.rates(eta, deta, (target.eta, target.deta, target.ddeta))
+            dx, dy = body_to_ned(psi, nu[0], nu[1])
+            d_i, dd_i, q, dq = self.cg.rates(eta, (dx, dy, nu[2]),
+                                             (target.eta, target.deta, target.ddeta))
             self.cg.deta_i = d_i
             ref, dref, ddref = self.cg.eta_i, d_i, dd_i
         else:
@@ -222,7 +275,7 @@ class Controller:
             z1, alpha, dalpha, _ = kinematics(eta, nu, ref, dref, ddref, cfg.nominal, q, dq)
             z2 = (nu[0] - alpha[0], nu[1] - alpha[1], nu[2] - alpha[2])
             if cfg.law == "ii" and dt > 0.0:
-                self.ii.step(dt, nu, psi, z2, dalpha, applied_before)
+                self.ii.step(dt, nu, psi, z2, dalpha, acted)
             if due:
                 if cfg.law in ("npnv", "nplv"):
                     tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
@@ -230,8 +283,9 @@ class Controller:
                 elif cfg.law == "l1":
                     tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
                                          linear=False)
-                    wx, wy, wn = self.l1.w_hat
-                    tau = (tau[0] - (c * wx + s * wy), tau[1] - (-s * wx + c * wy), tau[2] - wn)
+                    # tau - R^T w^ (eq. 2.62: the NED disturbance estimate in the body frame)
+                    bwx, bwy = ned_to_body(psi, self.l1.w_hat[0], self.l1.w_hat[1])
+                    tau = (tau[0] - bwx, tau[1] - bwy, tau[2] - self.l1.w_hat[2])
                 else:
                     tau = self.ii.tau(nu, psi, z2, dalpha, cfg.nominal)
                 if not _finite(tau):
@@ -251,6 +305,8 @@ class Controller:
 
         # -- actuator handling
         if cfg.uses_mrs:
+            if acted is not applied_before:
+                self.mrs.condition(applied_before, acted)
             applied = self.mrs.step(dt, tau_in) if dt > 0.0 else self.mrs.output
         else:
             applied = tau_in
@@ -261,11 +317,60 @@ class Controller:
         return ControlOutput(applied, self.tau_c, self.cg.eta_i if cfg.uses_cg else None,
                              due, False, info)
 
+    # ------------------------------------------------------------------ the policies
+    def command(self, t_s: float, eta_ned, nu_body, target: Target, *,
+                estimate: EstimateState = EstimateState.TRACKED) -> ControlOutput:
+        """The answer to one estimate: the policy "lost or refused -> safe step" in one place.
+
+        ``estimate`` is the estimate's named state. LOST gives a safe step (counted in
+        ``lost``); a :class:`ControllerError` from :meth:`step` (non-finite input, time going
+        back, a non-finite law output) gives a safe step (counted in ``law_errors``). The
+        reason is kept in ``safe_reason`` (and in the output) until a normal answer clears it.
+        The node and the twin both call this, in the same order.
+        """
+        if estimate is EstimateState.LOST:
+            self.lost += 1
+            return self.safe_step(t_s, "estimator reports the estimate lost")
+        try:
+            out = self.step(t_s, eta_ned, nu_body, target)
+        except ControllerError as exc:
+            self.law_errors += 1
+            return self.safe_step(t_s, str(exc))
+        self.safe_reason = ""
+        return out
+
+    def set_attained(self, tau_body, t_s: float) -> None:
+        """The force the thrusters attained (the allocator's ``control/tau_attained``) for the
+        answer stamped ``t_s`` (s). With ``attained.source: topic`` the next tick integrates
+        L1's predictor, I&I's adaptation and the MRS state with it instead of the applied
+        force; a force stamped otherwise than the previous tick is not used."""
+        self._attained = ((float(tau_body[0]), float(tau_body[1]), float(tau_body[2])),
+                          float(t_s))
+
+    def attained_pending(self) -> bool:
+        """True when the attained force is the source and the one answering the last tick has
+        not arrived yet (the lockstep node waits for it, so the DDS run equals the twin)."""
+        if self.config.attained.source != "topic" or self.t_prev is None:
+            return False
+        a = self._attained
+        return a is None or abs(a[1] - self.t_prev) > ATTAINED_STAMP_TOL_S
+
+    def _acted(self, applied_before, t_before):
+        """The force that acted over the interval after the tick at ``t_before``."""
+        if self.config.attained.source != "topic":
+            return applied_before
+        a = self._attained
+        if a is not None and t_before is not None and abs(a[1] - t_before) <= ATTAINED_STAMP_TOL_S:
+            self.attained_used += 1
+            return a[0]
+        self.attained_missing += 1            # none for that tick: the applied force instead
+        return applied_before
+
     def _check_demand(self, tau):
         """Count a force above what the thrusters give (``actuator_limit``; issue 10.6)."""
         w = self._window
-        w[0] += 1
-        pk = w[2]
+        w.ticks += 1
+        pk = w.peak
         lim = self.config.actuator_limit
         over = False
         for i in range(3):
@@ -275,18 +380,19 @@ class Controller:
             if lim[i] > 0.0 and a > lim[i]:
                 over = True
         if over:
-            w[1] += 1
+            w.ticks_over += 1
             self.over_limit_ticks += 1
 
-    def take_demand(self):
-        """(ticks, ticks above actuator_limit, peak |tau_applied| per DOF) since the last call."""
+    def take_demand(self) -> Demand:
+        """The applied force against ``actuator_limit`` since the last call."""
         w = self._window
-        self._window = [0, 0, [0.0, 0.0, 0.0]]
-        return w[0], w[1], tuple(w[2])
+        self._window = _DemandWindow()
+        return Demand(w.ticks, w.ticks_over, tuple(w.peak))
 
-    def safe_step(self, t_s: float) -> ControlOutput:
-        """Ramp the applied force to zero (stale or lost estimate): at sat_r with MRS, else at
-        ``switch_step_fraction * sat_m`` per tick. Adaptive states are frozen."""
+    def safe_step(self, t_s: float, reason: str = "safe stop") -> ControlOutput:
+        """Ramp the applied force to zero (stale or lost estimate, refused input): at sat_r with
+        MRS, else at ``switch_step_fraction * sat_m`` per tick. Adaptive states are frozen.
+        Counted in ``safe_steps``; ``reason`` is kept in ``safe_reason``."""
         cfg = self.config
         dt = 0.0 if self.t_prev is None else max(0.0, t_s - self.t_prev)
         self.t_prev = t_s if self.t_prev is None else max(self.t_prev, t_s)
@@ -298,14 +404,20 @@ class Controller:
             math.copysign(max(0.0, abs(x) - steps[i]), x) for i, x in enumerate(self.tau_applied))
         self.tau_c = ZERO
         self._safe = True
-        return ControlOutput(self.tau_applied, ZERO, None, False, True, {})
+        self.safe_steps += 1
+        self.safe_reason = reason
+        return ControlOutput(self.tau_applied, ZERO, None, False, True, {}, reason)
 
     # ------------------------------------------------------------------ health
     def diagnostics(self) -> dict:
         cfg = self.config
         d = {"law": cfg.law, "handling": cfg.handling, "switches": self.switches,
              "resets": self.resets, "safe_stop": self._safe,
-             "over_limit_ticks": self.over_limit_ticks}
+             "safe_steps": self.safe_steps, "lost": self.lost, "law_errors": self.law_errors,
+             "over_limit_ticks": self.over_limit_ticks, "attained_source": cfg.attained.source}
+        if cfg.attained.source == "topic":
+            d["attained_used"] = self.attained_used
+            d["attained_missing"] = self.attained_missing
         if cfg.law == "l1":
             d["w_hat_ned"] = self.l1.w_hat
             d["w_hat_at_bound"] = self.l1.saturated
@@ -319,7 +431,3 @@ class Controller:
         if cfg.uses_cg:
             d["eta_i"] = self.cg.eta_i
         return d
-
-
-def heading_error(a: float, b: float) -> float:
-    return ssa(a - b)

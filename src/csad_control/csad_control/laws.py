@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from csad_model import ssa
+from csad_model.frames import ned_to_body, pose_error_body
 
 Vec = tuple  # (float, float, float)
 
@@ -32,17 +33,17 @@ def kinematics(eta_ned, nu_body, ref_ned, dref_ned, ddref_ned, gains, q_ned=(0.0
 
     Returns (z1, alpha, alpha_dot, dz1), each a 3-tuple.
     """
-    x, y, psi = eta_ned
+    psi = eta_ned[2]
     u, v, r = nu_body
-    c, s = math.cos(psi), math.sin(psi)
-    ex, ey = x - ref_ned[0], y - ref_ned[1]
-    z1x, z1y, z1p = c * ex + s * ey, -s * ex + c * ey, ssa(psi - ref_ned[2])
-    vtx, vty = c * dref_ned[0] + s * dref_ned[1], -s * dref_ned[0] + c * dref_ned[1]
+    z1x, z1y, z1p = pose_error_body(eta_ned, ref_ned)
+    vtx, vty = ned_to_body(psi, dref_ned[0], dref_ned[1])          # R^T d(eta_ref)
     vtp = dref_ned[2]
-    atx, aty = c * ddref_ned[0] + s * ddref_ned[1], -s * ddref_ned[0] + c * ddref_ned[1]
+    atx, aty = ned_to_body(psi, ddref_ned[0], ddref_ned[1])        # R^T dd(eta_ref)
     atp = ddref_ned[2]
-    qx, qy, qp = c * q_ned[0] + s * q_ned[1], -s * q_ned[0] + c * q_ned[1], q_ned[2]
-    dqx, dqy, dqp = c * dq_ned[0] + s * dq_ned[1], -s * dq_ned[0] + c * dq_ned[1], dq_ned[2]
+    qx, qy = ned_to_body(psi, q_ned[0], q_ned[1])                  # R^T q
+    qp = q_ned[2]
+    dqx, dqy = ned_to_body(psi, dq_ned[0], dq_ned[1])              # R^T dq
+    dqp = dq_ned[2]
     g1 = gains.gamma1
     kp = 1.0 / math.sqrt(z1x * z1x + z1y * z1y + gains.delta_p * gains.delta_p)
     kq = 1.0 / math.sqrt(z1p * z1p + gains.delta_psi * gains.delta_psi)
@@ -125,6 +126,14 @@ class L1Adaptation:
         return (p0, p1, p2)
 
     def step(self, dt_s, eta_ned, nu_body, tau_applied):
+        """One explicit Euler step of (2.57)-(2.58) and the adaptation (2.60) over ``dt_s``.
+
+        R(psi) is written inline here (R^T w^, R nu, R nu~), the exception the house style
+        allows for a hot loop: one cos/sin per tick, and the sums of eq. (2.57) keep their
+        order of operations (the numbers of every run so far). ``tests/control/test_laws.py``
+        (``test_l1_step_is_the_predictor_of_eq_2_57_with_frames_rotations``) holds it equal
+        to the same step written with ``csad_model.frames`` and ``csad_model.rot``.
+        """
         g = self.gains
         x, y, psi = eta_ned
         u, v, r = nu_body
@@ -234,6 +243,9 @@ def _phi_mul(k, theta, one=1.0):
     """Phi theta for Phi in compact form ``k`` (``one``: the constant yaw entry, 0 for dPhi)."""
     a0, a1, a2, a3, c, s = k
     t = theta
+    # the last three columns of Phi are R^T: (c t8 + s t9, -s t8 + c t9) is
+    # csad_model.frames.ned_to_body(psi, t8, t9) written inline (hot loop; cos/sin come in
+    # ``k``); test_laws.py holds the two equal
     return (c * t[8] + s * t[9],
             a0 * t[0] + a1 * t[1] + a2 * t[2] + a3 * t[3] - s * t[8] + c * t[9],
             a0 * t[4] + a1 * t[5] + a2 * t[6] + a3 * t[7] + one * t[10])
@@ -243,6 +255,7 @@ def _phi_t_mul(k, y, one=1.0):
     """Phi^T y (11 entries) for Phi in compact form ``k``."""
     a0, a1, a2, a3, c, s = k
     y0, y1, y2 = y
+    # (c y0 - s y1, s y0 + c y1) = R (y0, y1): frames.body_to_ned written inline (hot loop)
     return (a0 * y1, a1 * y1, a2 * y1, a3 * y1, a0 * y2, a1 * y2, a2 * y2, a3 * y2,
             c * y0 - s * y1, s * y0 + c * y1, one * y2)
 

@@ -4,11 +4,23 @@ Subscribes ``state/estimate`` and ``guidance/target``; answers every estimate ex
 the target with the same stamp is there, with ``control/tau`` (after actuator handling),
 ``control/tau_desired`` and, with the governor, ``guidance/reference``, all with the estimate's
 stamp. ``law`` and ``handling`` (and every gain) can be changed while it runs through the
-standard parameter services; the switch is bumpless and an unknown name is refused with a reason.
+standard parameter services; the switch is bumpless and an unknown name is refused with a reason
+(by the parameter's choices, the one place they are checked).
 
-Safety: an estimate older than ``node.max_estimate_age_s`` (checked on the node's clock) or
-flagged lost (pose variance >= 1e4) makes the force ramp to zero, with a diagnostic error;
-non-finite inputs are refused and counted. Stamps follow the one policy of
+Attained force (issue 17): ``control/tau_attained`` (WrenchStamped, the allocator's answer to
+``control/tau`` with the same stamp) is passed to the core (``Controller.set_attained``); with
+``attained.source: topic`` the adaptive laws and the MRS integrate it instead of the applied
+force. In lockstep (``use_sim_time``) an answer waits for the attained force of the previous
+tick, at most ``node.attained_wait_s`` of wall time, so that the DDS run computes what the twin
+computes; in real time it does not wait (a late one is counted by the core as
+``attained_missing`` and the applied force is used).
+
+Safety: the incoming Odometry is decoded once into the estimate's named state
+(:func:`estimate_state`: pose variance >= ``csad_common.msgs.LOST_VARIANCE`` is LOST, the wire
+contract); the core's ``command`` turns a lost estimate or a refused input into a safe step (the
+force ramps to zero) and keeps the reason, reported on /diagnostics at ERROR. An estimate older
+than ``node.max_estimate_age_s`` (checked on the node's clock) does the same from the watchdog.
+Non-finite inputs are refused and counted. Stamps follow the one policy of
 ``csad_common.stamps``: an estimate or target stamped more than ``node.max_future_s`` ahead of
 the node's clock is refused and counted (``refused_future``, WARN) and never becomes the latest
 answered stamp; the watchdog counts an estimate ahead of the clock (a negative age) as stale.
@@ -19,17 +31,20 @@ from __future__ import annotations
 
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
 from csad_common import stamps
 from csad_common.msgs import (LOST_VARIANCE, finite, odom_to_state, stamp_to_ns, stamp_to_s,
-                              target_from_msg, target_msg, wrench_msg, ns_to_stamp)
+                              target_from_msg, target_msg, wrench_msg, wrench_to_tau,
+                              ns_to_stamp)
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, REALTIME_INPUT
 from csad_common.ready import ReadyAnnouncer
@@ -37,7 +52,7 @@ from csad_common.spin import run as run_node
 from csad_model.config import param
 
 from .config import ControlConfig
-from .core import Controller, ControllerError, Target
+from .core import Controller, ControllerError, EstimateState, Target
 
 
 @dataclass(frozen=True)
@@ -52,6 +67,22 @@ class ControllerNodeConfig:
     max_future_s: float = param(stamps.DEFAULT_MAX_FUTURE_S, "a stamp more than this ahead of "
                                 "the node's clock is refused (s; csad_common.stamps)", lo=0.0,
                                 hi=10.0)
+    attained_wait_s: float = param(1.0, "lockstep with attained.source topic: longest wait "
+                                   "(wall time, s) for the attained force of the previous tick "
+                                   "before answering with the applied one", lo=0.001, hi=60.0)
+
+
+class Estimate(NamedTuple):
+    """One decoded estimate: the pose and velocity and the estimator's named state."""
+
+    eta_ned: tuple
+    nu_body: tuple
+    state: EstimateState
+
+
+def estimate_state(pose_variance: float) -> EstimateState:
+    """The wire contract (docs/CONTRACT.md): a pose variance >= LOST_VARIANCE means lost."""
+    return EstimateState.LOST if pose_variance >= LOST_VARIANCE else EstimateState.TRACKED
 
 
 class ControllerNode(Node):
@@ -66,26 +97,43 @@ class ControllerNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         # lockstep: deep reliable queues (every message counts); real time: best effort with a
         # small depth, so best-effort and reliable publishers both connect and nothing waits
-        qos_in = DATA if self.get_parameter("use_sim_time").value else REALTIME_INPUT
+        self.lockstep = bool(self.get_parameter("use_sim_time").value)
+        qos_in = DATA if self.lockstep else REALTIME_INPUT
         self.sub_est = self.create_subscription(Odometry, "state/estimate", self._on_estimate,
                                                 qos_in)
         self.sub_tgt = self.create_subscription(MultiDOFJointTrajectory, "guidance/target",
                                                 self._on_target, qos_in)
+        self.sub_att = self.create_subscription(WrenchStamped, "control/tau_attained",
+                                                self._on_attained, qos_in)
         self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt])
-        self.estimates: OrderedDict[int, tuple] = OrderedDict()
-        self.targets: OrderedDict[int, tuple] = OrderedDict()
+        self.estimates: OrderedDict[int, Estimate] = OrderedDict()
+        self.targets: OrderedDict[int, Target] = OrderedDict()
         self.last_eta = self.last_nu = None
         self.last_est_ns: int | None = None
         self.answered_ns = -1
-        self.counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
-                       "refused_future": 0, "safe_steps": 0, "lost": 0, "law_errors": 0}
+        self.held_ns: int | None = None           # a pair waiting for the attained force
+        self._node_counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
+                             "refused_future": 0, "attained_timeouts": 0}
         self._future_reported = 0
-        self.safe_reason = ""
         self.last_future = ""
+        self._wall = Clock(clock_type=ClockType.STEADY_TIME)
+        self._wait_timer = None
         self.create_timer(self.node_params.config.watchdog_period_s, self._on_watchdog)
         self.create_timer(self.node_params.config.diagnostics_period_s, self._diagnostics)
         c = self.params.config
-        self.get_logger().info(f"controller ready: {c.law} with {c.handling}, model {c.vessel}")
+        self.get_logger().info(f"controller ready: {c.law} with {c.handling}, model {c.vessel}, "
+                               f"attained force from {c.attained.source}")
+
+    @property
+    def counts(self) -> dict:
+        """The node's counters and the core's (safe_steps, lost, law_errors), one dict."""
+        c = self.core
+        return {**self._node_counts, "safe_steps": c.safe_steps, "lost": c.lost,
+                "law_errors": c.law_errors}
+
+    @property
+    def safe_reason(self) -> str:
+        return self.core.safe_reason
 
     def _on_change(self, new, old):
         try:
@@ -99,14 +147,14 @@ class ControllerNode(Node):
         eta, nu, var = odom_to_state(msg)
         ns = stamp_to_ns(msg.header.stamp)
         if not finite(eta, nu):
-            self.counts["refused_nonfinite"] += 1
+            self._node_counts["refused_nonfinite"] += 1
             return
         if self._from_future(ns):
             return
         if ns <= self.answered_ns:
-            self.counts["refused_old"] += 1
+            self._node_counts["refused_old"] += 1
             return
-        self.estimates[ns] = (eta, nu, var)
+        self.estimates[ns] = Estimate(eta, nu, estimate_state(var))
         self._trim(self.estimates)
         self._try(ns)
 
@@ -114,10 +162,10 @@ class ControllerNode(Node):
         try:
             eta, deta, ddeta, _leg, _done = target_from_msg(msg)
         except (IndexError, AttributeError):
-            self.counts["refused_nonfinite"] += 1
+            self._node_counts["refused_nonfinite"] += 1
             return
         if not finite(eta, deta, ddeta):
-            self.counts["refused_nonfinite"] += 1
+            self._node_counts["refused_nonfinite"] += 1
             return
         ns = stamp_to_ns(msg.header.stamp)
         if self._from_future(ns):
@@ -126,13 +174,23 @@ class ControllerNode(Node):
         self._trim(self.targets)
         self._try(ns)
 
+    def _on_attained(self, msg: WrenchStamped):
+        tau = wrench_to_tau(msg)
+        if not finite(tau):
+            self._node_counts["refused_nonfinite"] += 1
+            return
+        self.core.set_attained(tau, stamp_to_s(msg.header.stamp))
+        if self.held_ns is not None and not self.core.attained_pending():
+            self._release()
+
     def _from_future(self, ns: int) -> bool:
         """Refuse (and count) a stamp too far ahead of the node's clock."""
         now = self.get_clock().now().nanoseconds
         tol = stamps.s_to_ns(self.node_params.config.max_future_s)
         if stamps.check_stamp(ns, now, max_future_ns=tol) == stamps.FUTURE:
-            self.counts["refused_future"] += 1
-            self.last_future = f"stamp {(ns - now) * 1e-9:.3f} s ahead of the clock refused"
+            self._node_counts["refused_future"] += 1
+            self.last_future = (f"stamp {stamps.ns_to_s(ns - now):.3f} s ahead of the clock "
+                                "refused")
             return True
         return False
 
@@ -144,30 +202,42 @@ class ControllerNode(Node):
     def _try(self, ns):
         if ns not in self.estimates or ns not in self.targets:
             return
-        eta, nu, var = self.estimates.pop(ns)
+        if self.held_ns is not None:
+            if ns <= self.held_ns:
+                return
+            self._release()                       # a newer pair: the held one goes first
+        if self.lockstep and self.core.attained_pending():
+            self.held_ns = ns                     # wait for the previous tick's attained force
+            self._wait_timer = self.create_timer(self.node_params.config.attained_wait_s,
+                                                 self._on_attained_timeout, clock=self._wall)
+            return
+        self._answer(ns)
+
+    def _release(self):
+        ns, self.held_ns = self.held_ns, None
+        if self._wait_timer is not None:
+            self.destroy_timer(self._wait_timer)
+            self._wait_timer = None
+        if ns in self.estimates and ns in self.targets:
+            self._answer(ns)
+
+    def _on_attained_timeout(self):
+        if self.held_ns is not None:
+            self._node_counts["attained_timeouts"] += 1
+            self._release()
+
+    def _answer(self, ns):
+        est = self.estimates.pop(ns)
         target = self.targets.pop(ns)
         for d in (self.estimates, self.targets):
             for old in [k for k in d if k < ns]:
                 del d[old]
         stamp = ns_to_stamp(ns)
-        t = stamp_to_s(stamp)
-        self.last_eta, self.last_nu, self.last_est_ns = eta, nu, ns
-        if var >= LOST_VARIANCE:
-            self.counts["lost"] += 1
-            self.safe_reason = "estimator reports the estimate lost"
-            out = self.core.safe_step(t)
-        else:
-            try:
-                out = self.core.step(t, eta, nu, target)
-                self.safe_reason = ""
-            except ControllerError as exc:
-                self.counts["law_errors"] += 1
-                self.safe_reason = str(exc)
-                out = self.core.safe_step(t)
+        self.last_eta, self.last_nu, self.last_est_ns = est.eta_ned, est.nu_body, ns
+        out = self.core.command(stamps.ns_to_s(ns), est.eta_ned, est.nu_body, target,
+                                estimate=est.state)
         self.answered_ns = ns
-        self.counts["answers"] += 1
-        if out.safe:
-            self.counts["safe_steps"] += 1
+        self._node_counts["answers"] += 1
         self.pub_tau.publish(wrench_msg(out.tau_applied, stamp))
         self.pub_taud.publish(wrench_msg(out.tau_desired, stamp))
         if out.reference is not None:
@@ -182,13 +252,12 @@ class ControllerNode(Node):
         age = stamps.age_s(now.nanoseconds, self.last_est_ns, max_future_ns=tol)
         if age > self.node_params.config.max_estimate_age_s:
             if age == float("inf"):
-                self.safe_reason = (f"last estimate stamped "
-                                    f"{(self.last_est_ns - now.nanoseconds) * 1e-9:.2f} s ahead "
-                                    "of the clock: stale")
+                reason = (f"last estimate stamped "
+                          f"{stamps.ns_to_s(self.last_est_ns - now.nanoseconds):.2f} s ahead "
+                          "of the clock: stale")
             else:
-                self.safe_reason = f"estimate is {age:.2f} s old"
-            out = self.core.safe_step(now.nanoseconds * 1e-9)
-            self.counts["safe_steps"] += 1
+                reason = f"estimate is {age:.2f} s old"
+            out = self.core.safe_step(stamps.ns_to_s(now.nanoseconds), reason)
             self.pub_tau.publish(wrench_msg(out.tau_applied, now.to_msg()))
 
     def _diagnostics(self):
@@ -197,26 +266,32 @@ class ControllerNode(Node):
         d["parameter_rejections"] = self.params.rejections
         if self.params.last_rejection:
             d["last_rejection"] = self.params.last_rejection
-        level = dg.ERROR if self.safe_reason else dg.OK
+        reason = self.core.safe_reason
+        level = dg.ERROR if reason else dg.OK
         bounds = (d.get("w_hat_at_bound") or d.get("theta_at_bound")
                   or d.get("phi_hat_at_bound"))
         notes = []
         if bounds:
             notes.append("adaptive estimate at its bound")
-        ticks, over, peak = self.core.take_demand()
+        demand = self.core.take_demand()
         lim = self.core.config.actuator_limit
-        if over:
-            notes.append(f"applied force above the actuator limit in {over} of {ticks} ticks: "
-                         f"peak [{peak[0]:.2f}, {peak[1]:.2f}, {peak[2]:.2f}] against "
-                         f"[{lim[0]:.2f}, {lim[1]:.2f}, {lim[2]:.2f}] (N, N, N m)")
+        peak = demand.peak
+        if demand.ticks_over:
+            notes.append(f"applied force above the actuator limit in {demand.ticks_over} of "
+                         f"{demand.ticks} ticks: peak [{peak[0]:.2f}, {peak[1]:.2f}, "
+                         f"{peak[2]:.2f}] against [{lim[0]:.2f}, {lim[1]:.2f}, {lim[2]:.2f}] "
+                         "(N, N, N m)")
         d["demand_peak"] = peak
-        fut = self.counts["refused_future"] - self._future_reported
-        self._future_reported = self.counts["refused_future"]
+        if d.get("attained_missing"):
+            notes.append(f"attained force missing for {d['attained_missing']} tick(s): the "
+                         "applied force was integrated instead")
+        fut = self._node_counts["refused_future"] - self._future_reported
+        self._future_reported = self._node_counts["refused_future"]
         if fut:
             notes.append(f"{fut} stamp(s) ahead of the clock refused ({self.last_future})")
         if notes and level == dg.OK:
             level = dg.WARN
-        msg = "; ".join([self.safe_reason or f"{d['law']} with {d['handling']}"] + notes)
+        msg = "; ".join([reason or f"{d['law']} with {d['handling']}"] + notes)
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(),
                                        dg.status("csad/controller", level, msg, d)))
 
