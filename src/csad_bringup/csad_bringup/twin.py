@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from csad_control.core import Controller, ControllerError, Target
+from csad_control.core import Controller, ControllerError, EstimateState, Target
 from csad_estimator.core import make_estimator
 from csad_guidance.core import Guidance
 from csad_metrics.core import Metrics
@@ -171,17 +171,12 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
             if g.switched:
                 switches.append(k)
             target = Target(_rt(g.eta), g.deta, g.ddeta)
-            if mode == "lost":
-                out = ctl.safe_step(t)
-            else:
-                try:
-                    out = ctl.step(t, eta_h, nu_h, target)
-                except ControllerError:
-                    out = ctl.safe_step(t)
+            out = ctl.command(t, eta_h, nu_h, target, estimate=EstimateState.from_mode(mode))
             if tr:
                 tr((k, stage.CONTROL))
             if alloc is not None:
                 a = alloc.allocate(out.tau_applied)
+                ctl.set_attained(a.tau_attained, t)
                 if tr:
                     tr((k, stage.ALLOCATE))
                 plant.command_thrusters(a.command_n, a.alpha_rad, t)
