@@ -129,9 +129,9 @@ PIPE_ARGS=(--profile "$PFILE" --controller "$CONTROLLER" --handling "$HANDLING" 
 [ "$MODE" = realtime ] && PIPE_ARGS+=(--mode realtime)
 [ -n "$SEED" ] && PIPE_ARGS+=(--seed "$SEED")
 [ "$LIVE" = 1 ] && PIPE_ARGS+=(--live-port "$LIVE_PORT")
-python -m csad_bringup.pipeline commands --format nul "${PIPE_ARGS[@]}" > "$RUN/logs/commands.nul" \
+python -m csad_bringup.pipeline commands --format nul --shell-file "$RUN/logs/commands.sh" \
+  "${PIPE_ARGS[@]}" > "$RUN/logs/commands.nul" \
   || die "cannot describe the graph (python -m csad_bringup.pipeline commands)"
-python -m csad_bringup.pipeline commands "${PIPE_ARGS[@]}" > "$RUN/logs/commands.sh" 2>/dev/null || true
 mapfile -d '' -t FIELDS < "$RUN/logs/commands.nul"
 NAMES=(); declare -A HOST=() DELAY=() FLAGS=() ARGV=()
 i=0

@@ -155,8 +155,10 @@ def test_the_command_line_prints_the_descriptions_commands(tmp_path):
     commands, a hostile run directory included (it stays one argument, never code)."""
     hostile = str(tmp_path / "r'$(touch pwned)\"; x: y")
     args = ["--profile", SIX, "--run-dir", hostile, "--seed", "3", "--live-port", "0"]
-    r = _cli("commands", "--format", "nul", *args)
+    r = _cli("commands", "--format", "nul", "--shell-file", str(tmp_path / "c.sh"), *args)
     assert r.returncode == 0, r.stderr
+    assert [shlex.split(ln) for ln in (tmp_path / "c.sh").read_text().splitlines()] == \
+        pl.describe(SIX, seed=3, run_dir=hostile, live_port=0).commands()
     want = pl.describe(SIX, seed=3, run_dir=hostile, live_port=0)
     recs = _nul_records(r.stdout)
     assert [x[0] for x in recs] == list(want.names)

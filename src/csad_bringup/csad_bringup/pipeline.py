@@ -19,7 +19,7 @@ Command line::
 
   python -m csad_bringup.pipeline commands --profile P [--mode lockstep|realtime]
       [--controller L] [--handling H] [--seed N] [--run-dir D] [--live-port P]
-      [--format shell|nul]
+      [--format shell|nul] [--shell-file FILE]
   python -m csad_bringup.pipeline show --profile P [--mode M]
 
 ``commands`` prints one node per record, in start order. ``--format shell`` (the default):
@@ -28,7 +28,8 @@ one line per node, ``ros2 run ...`` quoted for a POSIX shell (copy and paste). `
 (seconds to wait before starting it), ``flags`` (comma-separated, ``-`` for none; see
 :data:`FLAGS`) and then the arguments of ``ros2 run``, each field ended by a NUL byte and the
 record by an empty field (no argument is ever empty). File names travel as fields, never as
-code. A bad profile, mode or value: one line on stderr, exit 2.
+code. ``--shell-file FILE`` also writes the shell form to FILE (the run directory's record of
+what ran). A bad profile, mode or value: one line on stderr, exit 2.
 """
 from __future__ import annotations
 
@@ -413,11 +414,15 @@ def main(argv=None) -> int:
     ap.add_argument("--run-dir", default=None)
     ap.add_argument("--live-port", type=int, default=None)
     ap.add_argument("--format", choices=("shell", "nul"), default="shell")
+    ap.add_argument("--shell-file", default=None, help="also write the shell form here")
     args = ap.parse_args(user_args(sys.argv[1:] if argv is None else argv))
     try:
         pipe = describe(args.profile, mode=args.mode, law=args.controller,
                         handling=args.handling, seed=args.seed, run_dir=args.run_dir,
                         live_port=args.live_port)
+        if args.what == "commands" and args.shell_file:
+            Path(args.shell_file).write_text(
+                "".join(shlex.join(c) + "\n" for c in pipe.commands()))
         if args.what == "commands" and args.format == "nul":
             sys.stdout.buffer.write(_records_nul(pipe))
             sys.stdout.flush()
