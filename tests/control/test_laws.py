@@ -175,3 +175,54 @@ def test_l1_lp_filters_the_applied_force():
     assert all(o.tau_applied == o.tau_desired for o in outs[0.0])
     lagged = outs[1.0][5]
     assert 0.0 < lagged.tau_applied[0] < lagged.tau_desired[0]
+
+
+def test_l1_step_is_the_predictor_of_eq_2_57_with_frames_rotations():
+    """L1Adaptation.step writes R(psi) inline (a hot loop); the same Euler step written with
+    csad_model.frames and csad_model.rot (eqs. 2.57, 2.58, 2.60) agrees to rounding."""
+    from csad_control.config import L1Gains
+    from csad_model.frames import body_to_ned
+    rng = np.random.default_rng(11)
+    g = L1Gains()
+    minv = np.linalg.inv(MODEL.M)
+    for _ in range(200):
+        eta = rng.uniform([-3, -3, -math.pi], [3, 3, math.pi])
+        nu = rng.normal(0.0, [0.2, 0.08, 0.08])
+        eta_hat = eta + rng.normal(0.0, [0.01, 0.01, 0.01])
+        nu_hat = nu + rng.normal(0.0, [0.01, 0.01, 0.01])
+        w_hat = rng.normal(0.0, [0.5, 0.5, 0.2])
+        tau = rng.normal(0.0, [1.0, 1.0, 0.5])
+        h = 0.01
+        l1 = laws.L1Adaptation(MODEL, g)
+        l1.eta_hat, l1.nu_hat, l1.w_hat = tuple(eta_hat), tuple(nu_hat), tuple(w_hat)
+        l1.step(h, tuple(eta), tuple(nu), tuple(tau))
+        R = csad_model.rot(eta[2])
+        et = eta_hat - eta
+        et[2] = csad_model.ssa(et[2])
+        nt = nu_hat - nu
+        f = np.array(MODEL.coriolis_damping_xyz(*nu))
+        x_dot, y_dot = body_to_ned(eta[2], nu[0], nu[1])
+        exp_eta = eta_hat + h * (-g.l1 * et + np.array([x_dot, y_dot, nu[2]]))
+        exp_nu = nu_hat + h * (-g.l2 * nt + minv @ (tau + R.T @ w_hat - f))
+        exp_w = np.clip(w_hat - g.gamma_w * h * (R @ nt), -np.array(g.w_max), g.w_max)
+        assert np.allclose(l1.eta_hat, exp_eta, rtol=0, atol=1e-13)
+        assert np.allclose(l1.nu_hat, exp_nu, rtol=0, atol=1e-12)
+        assert np.allclose(l1.w_hat, exp_w, rtol=0, atol=1e-10)
+
+
+def test_inline_rotations_of_the_ii_regressor_equal_the_frames_helpers():
+    """_phi_mul / _phi_t_mul write R^T and R inline (hot loop); they equal ned_to_body /
+    body_to_ned bit for bit (same operations)."""
+    from csad_control.laws import _compact, _phi_mul, _phi_t_mul
+    from csad_model.frames import body_to_ned, ned_to_body
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        nu = tuple(rng.normal(0.0, [0.2, 0.1, 0.1]))
+        psi = float(rng.uniform(-math.pi, math.pi))
+        k = _compact(nu, psi)
+        w = tuple(rng.normal(0.0, 1.0, 3))
+        theta = (0.0,) * 8 + w
+        out = _phi_mul(k, theta)
+        assert (out[0], out[1]) == ned_to_body(psi, w[0], w[1])
+        y = tuple(rng.normal(0.0, 1.0, 3))
+        assert _phi_t_mul(k, y)[8:10] == body_to_ned(psi, y[0], y[1])
