@@ -22,7 +22,7 @@ Figures:
 
 Medians over the repetitions with [min, max]; the load average is printed before and after:
 on a shared machine the spread is the honest part of the figure.
-Run: python benchmarks/bench_live.py [--size 0.5] [--reps 1] [--rt-s 20]
+Run: python benchmarks/bench_live.py [--size 0.5] [--window-s 60] [--reps 1] [--rt-s 20]
         [--modes none,idle,watched] [--skip-lockstep] [--skip-realtime] [--skip-publish]
 """
 import argparse
@@ -42,6 +42,9 @@ from bench_lockstep import HZ, run_4corner  # noqa: E402 - the one run-and-parse
 MODES = ("none", "idle", "watched")
 ap = argparse.ArgumentParser()
 ap.add_argument("--size", type=float, default=0.5, help="square side of the lockstep runs (m)")
+ap.add_argument("--window-s", type=float, default=60.0,
+                help="simulated seconds of each lockstep run (the run is ended there; 0: the "
+                "whole 4-corner test)")
 ap.add_argument("--reps", type=int, default=1, help="repetitions of every mode")
 ap.add_argument("--rt-s", type=float, default=20.0, help="seconds of each real-time run")
 ap.add_argument("--modes", default=",".join(MODES), help="comma-separated, of " + ", ".join(MODES))
@@ -140,7 +143,7 @@ def rotated(rep):
 def lockstep_run(mode):
     """One run_4corner run; the bridge (and app) started as soon as the script names its
     domain. Returns (steady real-time factor, the graph's CPU per step in us (its node
-    processes, sampled just before completion: CPU time, less sensitive to the machine's load
+    processes, after the first progress line: CPU time, less sensitive to the machine's load
     than the factor), bridge CPU % of a core or None)."""
     state = {"bridge": None}
 
@@ -150,12 +153,13 @@ def lockstep_run(mode):
             state["bridge"] = Bridge(m.group(1), watch=(mode == "watched"))
     env = {k: v for k, v in os.environ.items() if k != "ROS_DOMAIN_ID"}
     try:
-        r = run_4corner(args.size, on_line=on_line, env=env)
+        r = run_4corner(args.size, on_line=on_line, env=env,
+                        until_sim_s=args.window_s or None)
     finally:
         share = state["bridge"].stop() if state["bridge"] is not None else None
     if mode != "none" and share is None:
         raise SystemExit("run_4corner printed no domain line")
-    return r["steady_rtf"], sum(r["node_cpu_s"].values()) / r["steps"] * 1e6, share
+    return r["steady_rtf"], r["step_cpu_us"], share
 
 
 def realtime_run(mode):
@@ -181,8 +185,9 @@ def load():
 
 print(f"bench_live: modes {', '.join(modes)}, {args.reps} repetition(s), interleaved; {load()}")
 if not args.skip_lockstep:
+    window = f"t = 10 to {args.window_s:g} s" if args.window_s else "after the first 10 s"
     print(f"\nlockstep, scripts/run_4corner.sh on a {args.size:g} m square (real-time factor "
-          "after the first 10 s simulated):")
+          f"{window} simulated, from the plant's progress stamps):")
     rtf = {m: [] for m in modes}
     cpu = {m: [] for m in modes}
     step = {m: [] for m in modes}

@@ -70,15 +70,20 @@ def steady_rtf(plant_log: str) -> float:
 
 
 def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=None,
-                sample_cpu=True) -> dict:
+                sample_cpu=True, until_sim_s=None) -> dict:
     """One scripts/run_4corner.sh run (lab2, every node a process, lockstep, the recorder too)
     on a square of ``size_m`` (the profile's when None). ``on_line(line)`` sees each line the
     script prints as it prints it (bench_live starts its bridge at the domain line). Returns
     the run's numbers: ``rtf`` (the plant's last progress line), ``steady_rtf`` (between its
     first and last progress lines, from their stamps), ``t_end_s`` (simulated),
     ``steps``, ``wall_s`` (the whole command), ``run_wall_s`` (simulated time / rtf),
-    ``node_cpu_s`` ({node: CPU s} sampled just before completion), ``out`` (the run folder),
-    ``progress`` (the plant's last progress line)."""
+    ``node_cpu_s`` ({node: CPU s} sampled just before completion), ``step_cpu_us`` (the
+    nodes' CPU per step between the first progress line and the last sample: start-up left
+    out), ``out`` (the run folder),
+    ``progress`` (the plant's last progress line), ``completed``. With ``until_sim_s`` the run
+    is ended (SIGTERM: the script stops its nodes) once the plant's progress reaches that
+    simulated time: a window of the run, for a benchmark that must stay short; there is then
+    no summary (``t_end_s`` is the last progress line's time)."""
     tmp = Path(tempfile.mkdtemp())
     prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
     if size_m is not None:
@@ -101,27 +106,49 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     last = {}
+    ended = False
+    plant = out / "logs" / "plant.log"
+
+    def progress_s():
+        try:
+            pts = [int(m.group(2)) for m in map(PROGRESS.match, plant.read_text().splitlines())
+                   if m]
+        except OSError:
+            return 0
+        return pts[-1] if pts else 0
+    first = None                # (simulated s, graph CPU s) at the first progress line
+    now_s = 0
     while proc.poll() is None:
-        if sample_cpu and not (out / "summary.json").exists():
+        if sample_cpu and not ended and not (out / "summary.json").exists():
             cpu = node_cpu(str(tmp))
             if cpu:
                 last = cpu
+                now_s = progress_s()
+                if first is None and now_s > 0:
+                    first = (now_s, sum(cpu.values()))
+        if until_sim_s is not None and not ended and progress_s() >= until_sim_s:
+            proc.terminate()
+            ended = True
         time.sleep(0.2)
     reader.join(timeout=30)
     wall = time.monotonic() - t0
-    if proc.returncode != 0:
+    if proc.returncode != 0 and not ended:
         raise SystemExit(f"run_4corner failed ({proc.returncode}):\n" + "".join(lines[-30:]))
-    s = json.loads((out / "summary.json").read_text())
-    plant_log = (out / "logs" / "plant.log").read_text()
+    plant_log = plant.read_text()
     progress = [ln for ln in plant_log.splitlines() if "real-time factor" in ln]
     rtf = [float(x) for x in re.findall(r"real-time factor ([\d.]+)x", plant_log)]
-    t_end = s["t_end_s"]
+    t_end = json.loads((out / "summary.json").read_text())["t_end_s"] if not ended \
+        else float(progress_s())
+    step_us = float("nan")
+    if first is not None and now_s > first[0]:
+        step_us = (sum(last.values()) - first[1]) / ((now_s - first[0]) * 100) * 1e6
     return {"rtf": rtf[-1] if rtf else float("nan"), "steady_rtf": steady_rtf(plant_log),
+            "step_cpu_us": step_us,
             "t_end_s": t_end,
             "steps": int(round(t_end * 100)), "wall_s": wall,
             "run_wall_s": t_end / rtf[-1] if rtf else float("nan"), "node_cpu_s": last,
             "out": out, "progress": progress[-1].split(": ", 1)[1] if progress else "-",
-            "log": "".join(lines)}
+            "log": "".join(lines), "completed": not ended}
 
 
 def main():

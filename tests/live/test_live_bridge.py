@@ -266,7 +266,7 @@ def test_bridge_killed_and_restarted_during_a_run_costs_the_run_nothing(ros):
     nodes = _graph(seed=7)
     watcher = Watcher()
     watcher.start()
-    bridges = [BridgeProcess()]
+    bridges = [BridgeProcess(timeout_s=180.0)]
     watcher.ports.append(bridges[0].port)
     state = {"phase": 0, "received_before_kill": 0}
 
@@ -277,7 +277,9 @@ def test_bridge_killed_and_restarted_during_a_run_costs_the_run_nothing(ros):
             bridges[0].kill()                        # SIGKILL: no goodbye to DDS
             state["phase"] = 1
         elif state["phase"] == 1 and t > 10.0:
-            bridges.append(BridgeProcess())          # a few seconds of wall time, no sim time
+            # a few seconds of wall time (more on a loaded machine), no sim time: the graph
+            # waits in this callback
+            bridges.append(BridgeProcess(timeout_s=180.0))
             watcher.ports.append(bridges[1].port)
             state["phase"] = 2
         return False
