@@ -249,6 +249,9 @@ def test_live_node_and_evaluate_of_its_bag_agree_per_thruster(ros, tmp_path, cap
     pubs = {}
     for _ns, topic, ty, _m in msgs[:4]:
         pubs[topic] = io.create_publisher(message_class(ty), topic, DATA)
+    from std_msgs.msg import Float64MultiArray
+    topic_msgs = []
+    io.create_subscription(Float64MultiArray, "metrics", topic_msgs.append, DATA)
     ex = make_executor()
     for n in (node, io):
         ex.add_node(n)
@@ -262,6 +265,13 @@ def test_live_node_and_evaluate_of_its_bag_agree_per_thruster(ros, tmp_path, cap
                 assert spin_until(ex, lambda: node.join.target.samples >= k + 1 or
                                   node.finished), f"sample {k} not processed"
         assert spin_until(ex, lambda: node.finished)
+        final = node.summary["metrics"]["thrusters"]["total"]["shaft_energy_j_total"]
+        # the message published at the end carries the final figures (wait for it)
+        assert spin_until(ex, lambda: topic_msgs and topic_msgs[-1].data[
+            len(LABELS) + 2] == final)
+        last = topic_msgs[-1]
+        labels = last.layout.dim[0].label.split(",")
+        assert tuple(labels) == LABELS + THRUSTER_LABELS and len(last.data) == len(labels)
     finally:
         ex.shutdown()
         node.destroy_node()
@@ -286,6 +296,9 @@ def test_live_node_and_evaluate_of_its_bag_agree_per_thruster(ros, tmp_path, cap
         else:
             j.add_thrusters(ns, *command_from_msg(m))
     assert j.summary()["metrics"]["thrusters"] == th
+    got = dict(zip(labels, last.data))
+    assert got["shaft_energy"] == th["total"]["shaft_energy_j_total"]
+    assert got["thrust_iadc_6"] == th["total"]["thrust_iadc_n"][5]
     # the bag of the run: evaluate agrees, and sees one thruster's energy changed
     with BagWriter(run / "bag") as w:
         for _ns, topic, ty, _m in msgs[:4]:
