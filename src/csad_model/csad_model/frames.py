@@ -2,7 +2,9 @@
 quaternion for messages (a pure rotation about z).
 
 R(psi) exists here (scalar, :func:`body_to_ned` / :func:`ned_to_body`) and in
-``csad_model.model.rot`` (the 3x3 matrix); nothing else writes it out.
+``csad_model.model.rot`` (the 3x3 matrix). The one other place that writes it out is the RK4
+hot path (``csad_model.integrate.rk4_step``, inlined for speed; a test holds it equal to
+:func:`body_to_ned` bit for bit).
 
 The nodes and the offline twin both pass every heading through these, so the twin sees the same
 floating-point values as the DDS graph.
