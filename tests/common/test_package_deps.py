@@ -232,6 +232,15 @@ def fix(pkg_dir: Path) -> bool:
     return new != text
 
 
+@pytest.mark.parametrize("pkg_dir", packages(), ids=lambda p: p.name)
+def test_package_xml_is_a_valid_format_3_manifest(pkg_dir):
+    """What colcon and rosdep read (catkin_pkg's parser, installed with colcon)."""
+    catkin_pkg = pytest.importorskip("catkin_pkg.package")
+    pkg = catkin_pkg.parse_package(str(pkg_dir / "package.xml"))
+    pkg.validate()
+    assert pkg.name == pkg_dir.name and pkg.package_format == 3
+
+
 if __name__ == "__main__":
     if sys.argv[1:] != ["--fix"]:
         sys.exit("usage: python tests/common/test_package_deps.py --fix")
