@@ -70,7 +70,9 @@ def test_tracks_of_several_legs_start_at_the_previous_target():
     leg = np.array([0, 0, 0, 1, 1, 1])
     assert sf.leg_tracks(t, tgt, leg, (0, 0, 0)) == {0: ((0, 0, 0), (2, 0, 0)),
                                                      1: ((2, 0, 0), (2, 2, 0))}
-    assert sf.excursion(t, eta, tgt, leg, 0.0)[0] == pytest.approx(0.1)
+    where = {}
+    assert sf.excursion(t, eta, tgt, leg, 0.0, where=where)[0] == pytest.approx(0.1)
+    assert where == {"m": 2, "deg": None}                           # on leg 2 (1-based)
 
 
 @pytest.mark.core

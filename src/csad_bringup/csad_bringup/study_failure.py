@@ -80,20 +80,28 @@ def track_error(p_ned, a_ned, b_ned) -> tuple[float, float]:
     return pos, head
 
 
-def excursion(t_s, eta_ned, target_ned, leg, t_from_s, start_ned=None) -> tuple[float, float]:
+def excursion(t_s, eta_ned, target_ned, leg, t_from_s, start_ned=None,
+              where: dict | None = None) -> tuple[float, float]:
     """Largest distance (m) and heading error (deg) of the pose from its leg's track at or after
     ``t_from_s`` (see the module text). ``eta_ned``, ``target_ned``: (n, 3) arrays (m, m, rad);
     ``leg``: the leg index per sample; ``start_ned``: the first leg's start (default: the first
-    pose). (0, 0) if no sample is at or after ``t_from_s``."""
+    pose). (0, 0) if no sample is at or after ``t_from_s``. ``where``, if given, receives the
+    leg (1-based) of each largest value: ``{"m": leg, "deg": leg}``."""
     t_s, eta, tgt = np.asarray(t_s), np.asarray(eta_ned), np.asarray(target_ned)
     if len(t_s) == 0:
         return 0.0, 0.0
     tracks = leg_tracks(t_s, tgt, leg, eta[0] if start_ned is None else start_ned)
     worst_m = worst_rad = 0.0
+    at = {"m": None, "deg": None}
     for k in np.flatnonzero(t_s >= t_from_s):
         a, b = tracks[int(leg[k])]
         pos, head = track_error(eta[k], a, b)
-        worst_m, worst_rad = max(worst_m, pos), max(worst_rad, head)
+        if pos > worst_m:
+            worst_m, at["m"] = pos, int(leg[k]) + 1
+        if head > worst_rad:
+            worst_rad, at["deg"] = head, int(leg[k]) + 1
+    if where is not None:
+        where.update(at)
     return worst_m, math.degrees(worst_rad)
 
 
@@ -121,9 +129,11 @@ def log_outcome(log, t_from_s, start_ned=(0.0, 0.0, 0.0)) -> dict:
     t, eta, tgt, leg = log[:, _T], log[:, [_X, _Y, _PSI]], log[:, [_XT, _YT, _PSIT]], log[:, _LEG]
     ok = leg >= 0
     t, eta, tgt, leg = t[ok], eta[ok], tgt[ok], leg[ok]
-    exc_m, exc_deg = excursion(t, eta, tgt, leg, t_from_s, start_ned)
+    where = {}
+    exc_m, exc_deg = excursion(t, eta, tgt, leg, t_from_s, start_ned, where)
     rec = recovery_time(t, eta, tgt, leg, t_from_s)
-    return {"excursion_m": exc_m, "excursion_deg": exc_deg, "recovery_s": rec}
+    return {"excursion_m": exc_m, "excursion_deg": exc_deg, "recovery_s": rec,
+            "excursion_leg": where["m"], "excursion_deg_leg": where["deg"]}
 
 
 def path_of(log) -> np.ndarray:
@@ -223,6 +233,9 @@ def summarise(rows_by_case: dict, labels=None) -> list[dict]:
                 "time_s": float(np.mean([r["sim_time_s"] for r in rows])),
                 "excursion_m": max(float(r["excursion_m"]) for r in rows),
                 "excursion_deg": max(float(r["excursion_deg"]) for r in rows),
+                "excursion_leg": max(rows, key=lambda r: r["excursion_m"]).get("excursion_leg"),
+                "excursion_deg_leg": max(rows, key=lambda r: r["excursion_deg"]).get(
+                    "excursion_deg_leg"),
                 "recovery_s": None if any(v is None for v in rec) else max(map(float, rec)),
                 "iae": float(np.mean([r["iae"] for r in rows])),
                 "energy": float(np.mean([r["energy"] for r in rows]))}
@@ -235,7 +248,7 @@ def summarise(rows_by_case: dict, labels=None) -> list[dict]:
 
 def table_md(summary: list[dict], *, at_s=AT_S) -> str:
     head = (f"| law | thruster lost at {at_s:g} s | completed | time (s) | time lost (s) | "
-            f"largest excursion (m) | heading (deg) | recovery (s) | IAE | energy |")
+            f"largest excursion (m, leg) | heading (deg, leg) | recovery (s) | IAE | energy |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for s in summary:
         c = s["case"]
@@ -246,8 +259,10 @@ def table_md(summary: list[dict], *, at_s=AT_S) -> str:
             continue
         rec = "not recovered" if s["recovery_s"] is None else f"{s['recovery_s']:.1f}"
         lost_t = "-" if s["time_lost_s"] is None else f"{s['time_lost_s']:+.1f}"
+        lg_m, lg_d = s.get("excursion_leg"), s.get("excursion_deg_leg")
         lines.append(f"| {c.law_label} | {lost} | {s['completed']}/{s['n']} | {s['time_s']:.1f} "
-                     f"| {lost_t} | {s['excursion_m']:.3f} | {s['excursion_deg']:.2f} | {rec} | "
+                     f"| {lost_t} | {s['excursion_m']:.3f} ({lg_m or '-'}) | "
+                     f"{s['excursion_deg']:.2f} ({lg_d or '-'}) | {rec} | "
                      f"{s['iae']:.2f} | {s['energy']:.3f} |")
     return "\n".join(lines)
 

@@ -46,7 +46,8 @@ SAMPLINGS = ("grid", "list", "random", "lhs")
 BASE_METRICS = ("iae", "iaew", "iadc", "energy", "e_max", "time_s")
 EXTRA_METRICS = ("completed", "sim_time_s")
 #: computed from the run's log (study_failure.log_outcome), counted from the study's after_s
-LOG_METRICS = ("excursion_m", "excursion_deg", "recovery_s")
+LOG_METRICS = ("excursion_m", "excursion_deg", "recovery_s", "excursion_leg",
+               "excursion_deg_leg")
 DEFAULT_METRICS = ("iae", "iaew", "iadc", "energy", "completed", "sim_time_s")
 TOP_KEYS = {"name", "description", "profile", "fixed", "axes", "sampling", "samples",
             "sampling_seed", "seeds", "max_time_s", "metrics", "reference", "cases", "best",
