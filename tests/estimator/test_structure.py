@@ -231,3 +231,19 @@ def test_the_observers_written_out_rotation_equals_the_models():
         nu_ref = np.array(nu) + dt * np.asarray(nu_dot)
         assert np.allclose(est.eta_hat_u, eta_ref, rtol=0, atol=1e-12)
         assert np.allclose(est.nu_hat, nu_ref, rtol=0, atol=1e-12)
+
+
+def test_every_reported_mode_has_a_severity_and_lost_is_an_error():
+    from csad_estimator.core import SEVERITY
+    assert set(SEVERITY) == set(MODES)
+    assert set(SEVERITY.values()) <= {"ok", "warn", "error", "stale"}
+    assert SEVERITY["lost"] == "error" and SEVERITY["normal"] == "ok"
+    assert SEVERITY["learning"] == "warn" and SEVERITY["frozen"] == "warn"
+
+
+def test_refused_counts_the_refusals_for_content_and_stamp_not_the_jumps():
+    est = _steady()
+    est.step(0.5, (0.0, 0.0, 0.1))                     # old stamp
+    est.step(1.005, (float("nan"), 0.0, 0.1))          # non-finite
+    est.step(1.01, (0.5, 0.0, 0.1))                    # a jump: not a refusal of the sample
+    assert est.counters.refused() == 2 and est.counters.jumps_refused == 1

@@ -62,6 +62,13 @@ class Counters:
     def as_dict(self):
         return dict(self.__dict__)
 
+    def refused(self) -> int:
+        """Samples refused for their content or their stamp (not the jumps: a refused jump is
+        answered dead-reckoned, and counted as such)."""
+        return (self.refused_nonfinite + self.refused_implausible + self.refused_quaternion
+                + self.refused_old_stamp + self.refused_duplicate_stamp
+                + self.refused_stamp_jump)
+
 
 def finite(*values) -> bool:
     """The sum of the values is finite: none is NaN or infinite, and together they do not

@@ -65,8 +65,9 @@ class EstimatorConfig:
                                  lo=0.0, hi=1e-3)
     bandwidth_rad_s: tuple = param((3.0, 1.5, 4.0), "derivative tracking: bandwidth omega "
                                    "of the per-capture tracking filter per DOF of the NED "
-                                   "pose, x, y, psi (all poles at -omega; rad/s): the velocity noise grows as "
-                                   "omega^1.5, the response to a change of acceleration takes "
+                                   "pose, x, y, psi (all poles at -omega; rad/s): the "
+                                   "velocity noise grows as omega^1.5, the response to a "
+                                   "change of acceleration takes "
                                    "about 1.5 / omega s; y is the noisiest axis of the 2017 logs",
                                    lo=0.05, hi=100.0)
     tracking_order: int = param(3, "derivative tracking: 2 = pose and velocity (alpha-beta), 3 = "

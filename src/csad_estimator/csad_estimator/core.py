@@ -40,25 +40,22 @@ state (the heading unwrapping included).
 The capture rate behind the stream is learned from it (:mod:`.capture`) unless configured; the
 freeze threshold and the derivative filter follow the rate in use.
 
-Modes (:data:`MODE_TABLE`; ``Estimate.mode``, the ``mode`` of ``/diagnostics``):
+Modes (:data:`MODE_TABLE`; ``Estimate.mode`` and the ``mode`` of ``/diagnostics``):
 
-==============  ===================  ======================  ==================  ==========================
-mode            a new sample         an identical sample     silence (> silence_s)  leaves to
-==============  ===================  ======================  ==================  ==========================
-init            starts the filter    (starts the filter)     --                  normal (the first sample)
-normal          filter update,       hold: predict; the      dead_reckoning      frozen, dead_reckoning
-                jump test            freeze test counts
-recovering      filter update, jump  hold: predict; the      dead_reckoning      normal (after
-                test; the published  freeze test counts                          recovery_samples and
-                velocity slews at                                                caught up), frozen,
-                recovery_accel_factor                                            dead_reckoning
-frozen          recovery (4.10)-     dead reckoning          (stays)             recovering, lost
-                (4.11)               (4.8)-(4.9)
-dead_reckoning  recovery (4.10)-     hold: predict; the      (stays)             recovering, frozen, lost
-                (4.11)               freeze test counts
-lost            recovery (4.10)-     dead reckoning          (stays)             recovering
-                (4.11)
-==============  ===================  ======================  ==================  ==========================
+==============  ======================  ====================  ==============  ================
+mode            a new sample            an identical sample   a silence       leaves to
+==============  ======================  ====================  ==============  ================
+init            starts the filter       starts the filter     --              normal
+normal          update, jump test       hold: predict, the    dead_reckoning  frozen,
+                                        freeze test counts                    dead_reckoning
+recovering      update, jump test; the  hold: predict, the    dead_reckoning  normal (caught
+                velocity slews at       freeze test counts                    up), frozen,
+                recovery_accel_factor                                         dead_reckoning
+frozen          recovery (4.10)-(4.11)  dead reckoning        stays           recovering, lost
+dead_reckoning  recovery (4.10)-(4.11)  hold: predict, the    stays           recovering,
+                                        freeze test counts                    frozen, lost
+lost            recovery (4.10)-(4.11)  dead reckoning        stays           recovering
+==============  ======================  ====================  ==============  ================
 
 - freeze: ``freeze_run`` identical samples in a row rewind the state to the first of them
   and dead-reckon from there (``frozen``); kind plain has no freeze test;
@@ -97,7 +94,8 @@ from .filters import (decay_offset, deta_from_nu, slew, smoothing_update, tracki
                       tracking_update)
 
 __all__ = ["Estimate", "Estimator", "PoseEstimator", "DerivativeFilter", "PlainFilter",
-           "ModelObserver", "make_estimator", "Counters", "MODE_TABLE", "MODES", "KIND_CLASSES"]
+           "ModelObserver", "make_estimator", "Counters", "MODE_TABLE", "MODES", "SEVERITY",
+           "KIND_CLASSES"]
 
 NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING = (
     "normal", "frozen", "dead_reckoning", "recovering", "lost", "init", "learning")
@@ -108,6 +106,7 @@ MODES = (NORMAL, FROZEN, DEAD_RECKONING, RECOVERING, LOST, INIT, LEARNING)
 class Mode:
     """What a mode does (one row of the table in the module docstring)."""
     name: str
+    severity: str         # its level on /diagnostics: ok, warn, error or stale
     reckoning: bool       # the state is dead-reckoned: a new sample (or any after a silence)
     #                       recovers (4.10)-(4.11); the time counts toward lost
     repeat_reckons: bool  # an identical sample dead-reckons (True) or is a hold: predict and
@@ -122,16 +121,21 @@ class Mode:
 
 
 MODE_TABLE = {m.name: m for m in (
-    Mode(INIT, reckoning=False, repeat_reckons=False, shown_learning=False, on_silence=INIT),
-    Mode(NORMAL, reckoning=False, repeat_reckons=False, shown_learning=True,
+    Mode(INIT, "stale", reckoning=False, repeat_reckons=False, shown_learning=False,
+         on_silence=INIT),
+    Mode(NORMAL, "ok", reckoning=False, repeat_reckons=False, shown_learning=True,
          on_silence=DEAD_RECKONING),
-    Mode(RECOVERING, reckoning=False, repeat_reckons=False, shown_learning=True,
+    Mode(RECOVERING, "ok", reckoning=False, repeat_reckons=False, shown_learning=True,
          on_silence=DEAD_RECKONING),
-    Mode(FROZEN, reckoning=True, repeat_reckons=True, shown_learning=False, on_silence=FROZEN),
-    Mode(DEAD_RECKONING, reckoning=True, repeat_reckons=False, shown_learning=False,
+    Mode(FROZEN, "warn", reckoning=True, repeat_reckons=True, shown_learning=False,
+         on_silence=FROZEN),
+    Mode(DEAD_RECKONING, "warn", reckoning=True, repeat_reckons=False, shown_learning=False,
          on_silence=DEAD_RECKONING),
-    Mode(LOST, reckoning=True, repeat_reckons=True, shown_learning=False, on_silence=LOST),
+    Mode(LOST, "error", reckoning=True, repeat_reckons=True, shown_learning=False,
+         on_silence=LOST),
 )}
+#: the level on /diagnostics of each reported mode (learning: the capture rate is not known)
+SEVERITY = {**{n: m.severity for n, m in MODE_TABLE.items()}, LEARNING: "warn"}
 
 
 @dataclass(slots=True)

@@ -48,7 +48,10 @@ from csad_common.spin import run as run_node
 from csad_model.config import param
 
 from .config import EstimatorConfig
-from .core import make_estimator
+from .core import SEVERITY, make_estimator
+
+#: the diagnostic level of each severity of the core's mode table
+LEVELS = {"ok": dg.OK, "warn": dg.WARN, "error": dg.ERROR, "stale": dg.STALE}
 
 
 @dataclass(frozen=True)
@@ -209,13 +212,8 @@ class EstimatorNode(Node):
                  dropped_old=self.dropped_old, clock_jumps=self.clock_jumps,
                  published=self.published)
         mode = d["mode"]
-        level = {"normal": dg.OK, "recovering": dg.OK, "init": dg.STALE, "frozen": dg.WARN,
-                 "dead_reckoning": dg.WARN, "lost": dg.ERROR, "learning": dg.WARN}.get(
-                     mode, dg.WARN)
-        refused = (d["refused_nonfinite"] + d["refused_implausible"] + d["refused_quaternion"]
-                   + d["refused_old_stamp"] + d["refused_duplicate_stamp"]
-                   + d["refused_stamp_jump"] + self.refused_frame
-                   + self.refused_future)
+        level = LEVELS[SEVERITY.get(mode, "warn")]
+        refused = self.core.counters.refused() + self.refused_frame + self.refused_future
         msg = f"mode {mode}; {d['freezes']} freezes, {d['jumps_refused']} jumps refused, " \
               f"{refused} samples refused"
         if mode == "learning":
