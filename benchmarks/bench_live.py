@@ -20,6 +20,10 @@ Figures:
 - publish: the CPU one more reader (the bridge, watched) costs a publishing process per
   publication (CPU time: less sensitive to a loaded machine than the wall-clock figures).
 
+``BENCH_LIVE_BRIDGE`` replaces the bridge's command (default ``ros2 run csad_metrics live``),
+e.g. ``PYTHONPATH=/tmp/old:$PYTHONPATH BENCH_LIVE_BRIDGE="python -m csad_metrics.live"`` for an
+older copy of the package: one version against another on the same machine.
+
 Medians over the repetitions with [min, max]; the load average is printed before and after:
 on a shared machine the spread is the honest part of the figure.
 Run: python benchmarks/bench_live.py [--size 0.5] [--window-s 60] [--reps 1] [--rt-s 20]
@@ -28,6 +32,7 @@ Run: python benchmarks/bench_live.py [--size 0.5] [--window-s 60] [--reps 1] [--
 import argparse
 import os
 import re
+import shlex
 import signal
 import statistics
 import subprocess
@@ -97,7 +102,8 @@ class Bridge:
 
     def __init__(self, domain: str, watch: bool):
         env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-        self.proc = subprocess.Popen(["ros2", "run", "csad_metrics", "live", "--port", "0"],
+        cmd = shlex.split(os.environ.get("BENCH_LIVE_BRIDGE", "ros2 run csad_metrics live"))
+        self.proc = subprocess.Popen(cmd + ["--port", "0"],
                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                      text=True, start_new_session=True, env=env)
         line = self.proc.stdout.readline()
@@ -110,12 +116,17 @@ class Bridge:
                                       start_new_session=True) if watch else None
         self.t0, self.cpu0 = time.monotonic(), cpu_of_group(self.proc.pid)
 
+    def cpu_s(self):
+        """The bridge's CPU seconds since its address line (its start-up left out)."""
+        return cpu_of_group(self.proc.pid) - self.cpu0
+
     def share(self):
         """The bridge's CPU since its address line, in % of a core."""
-        return (cpu_of_group(self.proc.pid) - self.cpu0) / (time.monotonic() - self.t0) * 100
+        return self.cpu_s() / (time.monotonic() - self.t0) * 100
 
     def stop(self):
-        share = self.share()
+        """Stop it (and the app); returns its CPU share (% of a core) and CPU seconds."""
+        share, cpu_s = self.share(), self.cpu_s()
         procs = [p for p in (self.watch, self.proc) if p is not None]
         for p in procs:
             try:
@@ -127,7 +138,7 @@ class Bridge:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
-        return share
+        return share, cpu_s
 
 
 def spread(xs):
@@ -144,7 +155,7 @@ def lockstep_run(mode):
     """One run_4corner run; the bridge (and app) started as soon as the script names its
     domain. Returns (steady real-time factor, the graph's CPU per step in us (its node
     processes, after the first progress line: CPU time, less sensitive to the machine's load
-    than the factor), bridge CPU % of a core or None)."""
+    than the factor), the bridge's CPU per step in us (None without a bridge))."""
     state = {"bridge": None}
 
     def on_line(line):
@@ -156,10 +167,10 @@ def lockstep_run(mode):
         r = run_4corner(args.size, on_line=on_line, env=env,
                         until_sim_s=args.window_s or None)
     finally:
-        share = state["bridge"].stop() if state["bridge"] is not None else None
-    if mode != "none" and share is None:
+        got = state["bridge"].stop() if state["bridge"] is not None else None
+    if mode != "none" and got is None:
         raise SystemExit("run_4corner printed no domain line")
-    return r["steady_rtf"], r["step_cpu_us"], share
+    return r["steady_rtf"], r["step_cpu_us"], (got[1] / r["steps"] * 1e6 if got else None)
 
 
 def realtime_run(mode):
@@ -171,7 +182,7 @@ def realtime_run(mode):
                               "--seconds", str(args.rt_s)], capture_output=True, text=True,
                              env=dict(os.environ, ROS_DOMAIN_ID=BASE_DOMAIN))
     finally:
-        share = bridge.stop() if bridge else None
+        share = bridge.stop()[0] if bridge else None
     lat = re.search(r"applied force: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
     per = re.search(r"loop period: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
     if not lat or not per:
@@ -199,7 +210,7 @@ if not args.skip_lockstep:
             if share is not None:
                 cpu[mode].append(share)
             print(f"  {mode:8s} real-time factor {f:5.2f}x, graph CPU {us:5.0f} us/step" +
-                  (f", bridge CPU {share:4.1f} % of a core" if share is not None else "") +
+                  (f", bridge CPU {share:4.0f} us/step" if share is not None else "") +
                   f"; {load()}", flush=True)
     print("  median [min, max]:")
     for mode in modes:
@@ -209,7 +220,7 @@ if not args.skip_lockstep:
                    "% against none")
         print(f"    {mode:8s} real-time factor {spread(rtf[mode])}x{rel}; graph CPU "
               f"{spread(step[mode])} us/step"
-              + (f"; bridge CPU {spread(cpu[mode])} % of a core" if cpu[mode] else ""))
+              + (f"; bridge CPU {spread(cpu[mode])} us/step" if cpu[mode] else ""))
 
 if not args.skip_realtime:
     print(f"\nreal time (benchmarks/bench_realtime.py, {args.rt_s:g} s per run):")
@@ -288,7 +299,7 @@ except Exception:
         rclpy.spin_once(node, timeout_sec=0.1)
     time.sleep(1.0)
     with_b = per_publish()
-    share = bridge.stop()
+    share = bridge.stop()[0]
     print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us "
           f"({(with_b - base) * 1e6:+.0f} us; bridge CPU {share:.1f} % of a core)")
     print(f"  a lockstep step makes about 8 publications, the real-time chain sample -> "
