@@ -94,7 +94,6 @@ class EstimatorNode(Node):
         self._dropped_reported = 0
         self.clock_jumps = 0
         self.published = 0
-        self.last_t: float | None = None
         self._warned_rate = ""
         self._tau_gated = self.sim and self.params.config.kind == "observer"
         self._taus: OrderedDict = OrderedDict()      # stamp (ns) -> force, lockstep observer
@@ -177,8 +176,9 @@ class EstimatorNode(Node):
         cfg = self.node_params.config
         ns = msg_ns(msg)
         t = ns_to_s(ns)
-        if self.last_t is not None and t < self.last_t - cfg.clock_jump_s:
-            self.get_logger().warning(f"clock jumped back from {self.last_t:.3f} s to {t:.3f} s: "
+        last = self._last_pub_ns                  # the stamp of the last estimate published
+        if last is not None and ns < last - s_to_ns(cfg.clock_jump_s):
+            self.get_logger().warning(f"clock jumped back from {ns_to_s(last):.3f} s to {t:.3f} s: "
                                       "estimator reset")
             self.clock_jumps += 1
             self.core.reset()
@@ -191,7 +191,6 @@ class EstimatorNode(Node):
                 self.get_logger().warning(self._warned_rate)
         if not est.answered:
             return
-        self.last_t = t
         self._last_pub_ns = ns
         self._publish(est, msg.header.stamp)
 
