@@ -313,6 +313,12 @@ def test_live_node_and_evaluate_of_its_bag_agree_per_thruster(ros, tmp_path, cap
     (tmp_path / "changed.json").write_text(json.dumps(live))
     assert evaluate.main([str(run), "--summary", str(tmp_path / "changed.json")]) == 2
     assert "thrusters.legs.1.shaft_energy_j[5]" in capsys.readouterr().err
+    # a live node that ran without node.thrusters: evaluate follows it (no per-thruster figures
+    # of its own to disagree with)
+    del live["metrics"]["thrusters"]
+    (run / "summary.json").write_text(json.dumps(live))
+    assert evaluate.main([str(run)]) == 0
+    assert "per thruster" not in capsys.readouterr().out
 
 
 @pytest.mark.ros

@@ -4,7 +4,8 @@ Recomputes IAE, IAEW, IADC (total and per leg) from a recorded bag with the live
 core, prints them, and, where the run's ``summary.json`` is there, checks that they agree to
 1e-9 (relative). Exit code 0 when they agree (or there is nothing to compare), 2 when not.
 With the allocator's ``thrusters/command`` in the bag, the per-thruster thrust and azimuth IADC
-and shaft energy (total and per leg, per thruster and summed) are recomputed and checked too.
+and shaft energy (total and per leg, per thruster and summed) are recomputed and checked too
+(unless the run's summary.json shows that the live node ran without ``node.thrusters``).
 """
 from __future__ import annotations
 

@@ -99,7 +99,10 @@ def load_run(path, *, namespace: str | None = None, propeller=None) -> RunLog:
     by_topic = {v: k for k, v in topics.items() if v}
     expect_truth = topics["truth"] is not None
     expect_ref = topics["reference"] is not None
-    expect_thrusters = topics["thrusters"] is not None
+    # as the live node did: with the command in the bag, unless the run's summary shows the
+    # node ran without node.thrusters (its samples then never waited for a command)
+    expect_thrusters = topics["thrusters"] is not None and (
+        summary is None or "thrusters" in summary.get("metrics", {}))
     join = MetricsJoin(expect_truth=expect_truth, expect_reference=expect_ref,
                        expect_thrusters=expect_thrusters, propeller=propeller)
     acc = {k: ([], []) for k in TOPICS}
