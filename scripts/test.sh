@@ -19,12 +19,12 @@ source "$ROOT/.csad_env.sh"
 set -u
 export ROS_PYTHON_CHECK_FIELDS=1
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
-# A domain id of our own (1..69; run_4corner.sh takes 70..100, whose Fast DDS ports stay below
-# the ephemeral range, scripts/run_helpers.py) unless the caller chose one.
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( ($$ % 69) + 1 ))}
+# A domain id of our own unless the caller chose one: tests/conftest.py locks a free one of
+# 1..69 for the run (run_4corner.sh takes 70..100, whose Fast DDS ports stay below the ephemeral
+# range, scripts/run_helpers.py).
 # localhost discovery is not isolation: bind DDS to the loopback interface (config/fastdds)
 export FASTRTPS_DEFAULT_PROFILES_FILE=${FASTRTPS_DEFAULT_PROFILES_FILE:-$ROOT/config/fastdds/loopback.xml}
 export FASTDDS_DEFAULT_PROFILES_FILE=${FASTDDS_DEFAULT_PROFILES_FILE:-$FASTRTPS_DEFAULT_PROFILES_FILE}
 export PYTHONDONTWRITEBYTECODE=1
-echo "[test] ROS_DOMAIN_ID=$ROS_DOMAIN_ID, discovery LOCALHOST (loopback only), ROS_PYTHON_CHECK_FIELDS=1"
+echo "[test] ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-(a free one, locked by tests/conftest.py)}, discovery LOCALHOST (loopback only), ROS_PYTHON_CHECK_FIELDS=1"
 exec python -m pytest "$@"

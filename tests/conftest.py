@@ -9,10 +9,60 @@ from pathlib import Path
 
 import pytest
 
+TEST_DOMAIN_MAX = 69            # scripts/run_helpers.py: run_4corner.sh takes the domains above
+DDS_PORT_BASE, DDS_DOMAIN_GAIN = 7400, 250
+DOMAIN_LOCKS = Path(os.environ.get("CSAD_DOMAIN_LOCKS", "/tmp/csad-test-domains"))
+_domain_lock = None             # the open, locked file of this process's domain (held until exit)
+
+
+def _domain_ports_bound(domain: int) -> bool:
+    """A DDS participant of ``domain`` on this host: a UDP port of its range is bound."""
+    lo = DDS_PORT_BASE + DDS_DOMAIN_GAIN * domain
+    for f in ("/proc/self/net/udp", "/proc/self/net/udp6"):
+        try:
+            with open(f) as fh:
+                next(fh, None)
+                for line in fh:
+                    parts = line.split()
+                    if len(parts) > 1 and ":" in parts[1] \
+                            and lo <= int(parts[1].rsplit(":", 1)[1], 16) < lo + DDS_DOMAIN_GAIN:
+                        return True
+        except OSError:
+            pass
+    return False
+
+
+def _claim_domain() -> int:
+    """A ROS domain of our own among 1..TEST_DOMAIN_MAX: an exclusive flock on
+    DOMAIN_LOCKS/<d>.lock for the life of this process (the kernel drops it when the process
+    dies) on a domain no participant uses yet. Test processes of other people on the same host
+    (8 share this machine) then never see each other's nodes."""
+    global _domain_lock
+    import fcntl
+    DOMAIN_LOCKS.mkdir(parents=True, exist_ok=True)
+    start = os.getpid() % TEST_DOMAIN_MAX
+    for busy_ok in (False, True):
+        for k in range(TEST_DOMAIN_MAX):
+            d = (start + k) % TEST_DOMAIN_MAX + 1
+            fh = open(DOMAIN_LOCKS / f"{d}.lock", "w")
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                fh.close()
+                continue
+            if not busy_ok and _domain_ports_bound(d):
+                fh.close()
+                continue
+            _domain_lock = fh
+            return d
+    return start + 1            # every domain locked: share one, as before
+
+
 os.environ.setdefault("ROS_PYTHON_CHECK_FIELDS", "1")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-# the test suite's domains are 1..69 (run_4corner.sh takes 70..100: scripts/run_helpers.py)
-os.environ.setdefault("ROS_DOMAIN_ID", str(os.getpid() % 69 + 1))
+# the caller's domain if it chose one, else one of our own
+if not os.environ.get("ROS_DOMAIN_ID"):
+    os.environ["ROS_DOMAIN_ID"] = str(_claim_domain())
 # localhost discovery is not isolation: DDS bound to the loopback interface
 if os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST":
     _XML = str(Path(__file__).resolve().parents[1] / "config" / "fastdds" / "loopback.xml")
@@ -35,6 +85,13 @@ def _repo_ini() -> dict:
     cp = configparser.ConfigParser(interpolation=None)
     cp.read(REPO_INI)
     return dict(cp["pytest"]) if cp.has_section("pytest") else {}
+
+
+def pytest_report_header(config):
+    how = "locked for this run" if _domain_lock is not None else "the caller's"
+    return (f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} ({how}), discovery "
+            f"{os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}, ROS_PYTHON_CHECK_FIELDS="
+            f"{os.environ['ROS_PYTHON_CHECK_FIELDS']}")
 
 
 def pytest_configure(config):
