@@ -2,11 +2,12 @@
 mm, degrees, LabVIEW time (seconds since 1904-01-01 UTC). Pure Python, no ROS."""
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from csad_model import ssa
 
 #: Seconds from the LabVIEW epoch (1904-01-01) to the Unix epoch (1970-01-01).
 LABVIEW_TO_UNIX_S = 2082844800.0
@@ -30,6 +31,10 @@ def _num(s: str) -> float:
 
 
 def read_log(path: str | Path) -> LabLog:
+    """One log: the pose columns ``x_m``, ``y_m`` (mm) and ``psi_m`` (deg) as eta_ned in m, m,
+    rad (heading wrapped to [-pi, pi)), ``Absolute Time`` (LabVIEW s) as Unix seconds, and the
+    force columns where the log has them. Malformed rows are skipped; a log without the pose
+    columns or without one readable row raises :class:`LogError` naming what is missing."""
     path = Path(path)
     try:
         lines = path.read_text(encoding="ascii", errors="replace").splitlines()
@@ -60,7 +65,7 @@ def read_log(path: str | Path) -> LabLog:
     t = a[:, idx["Absolute Time"]] - LABVIEW_TO_UNIX_S
     eta = np.column_stack([a[:, idx["x_m"]] / 1000.0, a[:, idx["y_m"]] / 1000.0,
                            np.radians(a[:, idx["psi_m"]])])
-    eta[:, 2] = (eta[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    eta[:, 2] = ssa(eta[:, 2])
 
     def cols(names):
         if all(n in idx for n in names):
