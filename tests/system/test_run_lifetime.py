@@ -73,8 +73,11 @@ def test_sigkill_of_the_run_script_ends_every_node(tmp_path):
                               start_new_session=True)
     nodes = []
     try:
-        want = ("csad_metrics/record", "csad_metrics/metrics", "csad_guidance/four_corner",
-                "csad_control/controller", "csad_estimator/estimator", "csad_plant/plant")
+        # the processes the script starts: the graph's description
+        from csad_bringup.pipeline import describe
+        pipe = describe(str(pfile), run_dir=str(tmp_path / "run"))
+        want = tuple(f"{n.package}/{n.executable}" for n in pipe.nodes)
+        assert "csad_plant/plant" in want and "csad_metrics/record" in want
         t_end = time.monotonic() + 180
         while time.monotonic() < t_end:
             pids = _descendants(script.pid)
@@ -87,7 +90,7 @@ def test_sigkill_of_the_run_script_ends_every_node(tmp_path):
         time.sleep(2.0)                                   # the run is under way
         nodes = [p for p in _descendants(script.pid) if "ros2 run" in _cmdline(p)
                  or any(w in _cmdline(p) for w in want)]
-        assert len(nodes) >= 12                           # 6 shims and 6 nodes
+        assert len(nodes) >= 2 * len(want)                # a shim and a node each
         script.send_signal(signal.SIGKILL)
         script.wait(timeout=10)
         left = _wait_gone(nodes, 20.0)

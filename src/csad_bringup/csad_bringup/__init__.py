@@ -1,1 +1,3 @@
-"""csad_bringup: The closed loop: profiles, the offline twin, the thesis campaign."""
+"""csad_bringup: The closed loop: the graph's description (pipeline: the run script's
+commands, the in-process graph, the launch file and the twin's order of calls), profiles, the
+offline twin, the thesis campaign."""
