@@ -3,10 +3,16 @@ with the offline twin on lab2, seed 1 (and seeds 1-3 for the demand):
 
 - MRS: the held reading of d(tau_c) against the spread one (IADC against NP-NV's);
 - CG: Table 4.6's rows read as (K_a, K_b) against swapped (run time, IAE against eta_i);
-- I&I's demand against the plant's limit (sway tau_desired rms, peak, share above the limit).
+- I&I's demand against the plant's limit (sway tau_desired rms, peak, share above the limit);
+- issue 17, ``--attained`` (only this section): six thrusters (tests/thrusters/lab2_six.yaml),
+  L1 and I&I with MRS closing on the applied force against the attained one
+  (``attained.source``), with all thrusters and with the bow thruster (1) lost at 20 s.
 
-    python benchmarks/control_readings.py
+    python benchmarks/control_readings.py [--attained]
 """
+import sys
+from pathlib import Path
+
 import numpy as np
 
 from csad_bringup.twin import LOG_COLUMNS, run
@@ -52,5 +58,30 @@ def main():
               f"limit {100 * np.mean(over):.0f} % of the time")
 
 
+SIX = Path(__file__).resolve().parents[1] / "tests" / "thrusters" / "lab2_six.yaml"
+
+
+def attained():
+    from csad_bringup.profiles import load_profile
+    print("Attained force (six thrusters, lab2_six.yaml, seed 1, MRS)")
+    for failure in (None, [1, 1, 20.0, 0, 0]):
+        plant = {"seed": 1}
+        if failure:
+            plant["azimuths.failures.scripted"] = failure
+        for law in ("l1", "ii"):
+            for source in ("applied", "topic"):
+                ov = {"plant": plant, "controller": {"law": law, "handling": "mrs",
+                                                     "attained.source": source}}
+                r = run(load_profile(str(SIX), **ov), log=False)
+                c = r.controller
+                est = c.get("w_hat_ned") or c.get("phi_hat", ())[8:]
+                print(f"  {'bow lost at 20 s' if failure else 'all thrusters':16s} {law}-mrs "
+                      f"{source:7s} {headline(r)}; disturbance estimate at the end "
+                      f"[{', '.join(f'{x:.2f}' for x in est)}]")
+
+
 if __name__ == "__main__":
-    main()
+    if "--attained" in sys.argv[1:]:
+        attained()
+    else:
+        main()
