@@ -158,7 +158,9 @@ class Estimate:
 
     @property
     def flagged(self) -> bool:
-        return self.mode in (FROZEN, DEAD_RECKONING, LOST)
+        """Dead-reckoned (frozen, dead_reckoning, lost: the modes of the table that reckon)."""
+        m = MODE_TABLE.get(self.mode)
+        return m is not None and m.reckoning
 
 
 class Estimator(abc.ABC):
