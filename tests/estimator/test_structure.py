@@ -179,7 +179,9 @@ def test_every_constant_is_a_described_parameter_with_a_range():
     new = ("accel_limit_rate_hz", "jump_sigma", "recovery_caught_up_m", "recovery_caught_up_rad",
            "obs_max_correction_s", "pose_variance_m2", "dead_reckoning_drift_m_s",
            "heading_variance_ratio", "twist_variance", "quaternion_normalise_tol",
-           "quaternion_count_tol", "state_position_factor", "max_speed")
+           "quaternion_count_tol", "state_position_factor", "max_speed",
+           "capture_window_holds", "capture_min_holds", "capture_max_hold_samples",
+           "capture_gap_samples", "capture_change_fraction")
     by_name = {s.name: s for s in specs(EstimatorConfig)}
     for n in new:
         s = by_name[n]
@@ -189,6 +191,23 @@ def test_every_constant_is_a_described_parameter_with_a_range():
             build(EstimatorConfig, {n: bad})
     with pytest.raises(ConfigError, match="quaternion_count_tol"):
         build(EstimatorConfig, {"quaternion_count_tol": 1e-8})
+    with pytest.raises(ConfigError, match="capture_min_holds 50 must be at most"):
+        build(EstimatorConfig, {"capture_min_holds": 50})
+
+
+def test_the_capture_learning_parameters_reach_the_learner():
+    """At 20 Hz capture a hold is 5 samples: the rate is known after capture_min_holds holds."""
+    known_at = {}
+    for n in (12, 24):
+        est = make_estimator(build(EstimatorConfig, {"capture_min_holds": n}))
+        for k in range(2000):
+            est.step(k * 0.01, (0.001 * (k // 5), 0.0, 0.0))
+            if est.learner.rate_hz is not None:
+                known_at[n] = k
+                break
+        assert est.learner.rate_hz == pytest.approx(20.0)
+    # the first sample starts the first hold (a new value): the n-th hold ends at sample 5 n
+    assert known_at == {12: 60, 24: 120}
 
 
 def test_accel_limit_rate_is_the_unit_of_table_4_3():

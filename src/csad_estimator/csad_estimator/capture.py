@@ -13,8 +13,9 @@ of run lengths), and reads the rate off them:
   period that is not a whole number of samples alternates between two lengths (30 Hz: 3, 3,
   4), and timing jitter moves a capture by a sample (the 2017 logs at 50 Hz hold 2 samples,
   at times 1 and then 3); f_c = f_s / that mean;
-- holds that span a gap in the stream (a drop-out: no message for more than 1.5 samples) or that
-  last longer than ``MAX_HOLD`` samples say nothing about the rate and are left out; a stream
+- holds that span a gap in the stream (a drop-out: no message for more than ``gap_samples``,
+  1.5, samples) or that last longer than ``max_hold`` (``MAX_HOLD``, 50) samples say nothing
+  about the rate and are left out; a stream
   that never changes (noise-free data of a ship at rest) gives no evidence, and the rate stays
   unknown;
 - the rate is known once ``min_holds`` holds are in the window and the counted ones are at least
@@ -29,7 +30,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
-#: A hold longer than this many samples is not a capture period (a freeze, a ship at rest).
+#: A hold longer than this many samples is not a capture period (a freeze, a ship at rest);
+#: the default of EstimatorConfig.capture_max_hold_samples.
 MAX_HOLD = 50
 
 
@@ -40,14 +42,19 @@ class CaptureRateLearner:
     the previous sample's); :attr:`rate_hz` is the learned rate or None while unknown.
     """
 
-    def __init__(self, rate_hz: float = 100.0, *, window: int = 48, min_holds: int = 12):
+    def __init__(self, rate_hz: float = 100.0, *, window: int = 48, min_holds: int = 12,
+                 max_hold: int = MAX_HOLD, gap_samples: float = 1.5,
+                 change_fraction: float = 0.1):
         self.fs = float(rate_hz)
         self.window = int(window)
         self.min_holds = int(min_holds)
+        self.max_hold = int(max_hold)           # longer holds are not a capture period
+        self.gap_samples = float(gap_samples)   # no message for longer: a gap in the stream
+        self.change_fraction = float(change_fraction)  # the learned rate moves beyond this
         self.holds: deque = deque(maxlen=self.window)
         self.counts: dict[int, int] = {}
         self.total_holds = 0
-        self.all_counts: dict[int, int] = {}  # every hold of the stream (longer: MAX_HOLD + 1)
+        self.all_counts: dict[int, int] = {}  # every hold of the stream (longer: max_hold + 1)
         self.rate_hz: float | None = None
         self.changes = 0                      # times the learned rate moved (after known)
         self._t_change: float | None = None   # stamp of the last new value
@@ -68,16 +75,16 @@ class CaptureRateLearner:
         """One sample; True when the learned rate changed (became known or moved)."""
         prev = self._t_prev
         self._t_prev = t_s
-        if prev is not None and (t_s - prev) * self.fs > 1.5:
+        if prev is not None and (t_s - prev) * self.fs > self.gap_samples:
             self._gap = True
         if not changed:
             return False
         moved = False
         if self._t_change is not None and not self._gap:
             n = int(round((t_s - self._t_change) * self.fs))
-            k = min(n, MAX_HOLD + 1)
+            k = min(n, self.max_hold + 1)
             self.all_counts[k] = self.all_counts.get(k, 0) + 1
-            if 1 <= n <= MAX_HOLD:
+            if 1 <= n <= self.max_hold:
                 moved = self._add(n)
         self._t_change = t_s
         self._gap = False
@@ -96,7 +103,7 @@ class CaptureRateLearner:
         new = self._evaluate()
         if new is None:
             return False
-        if self.rate_hz is None or abs(new - self.rate_hz) > 0.1 * self.rate_hz:
+        if self.rate_hz is None or abs(new - self.rate_hz) > self.change_fraction * self.rate_hz:
             if self.rate_hz is not None:
                 self.changes += 1
             self.rate_hz = new
@@ -111,7 +118,7 @@ class CaptureRateLearner:
     @property
     def stream_rate_hz(self) -> float | None:
         """The rate read off every hold of the stream so far (the replay's summary)."""
-        c = {k: v for k, v in self.all_counts.items() if k <= MAX_HOLD}
+        c = {k: v for k, v in self.all_counts.items() if k <= self.max_hold}
         if sum(c.values()) < self.min_holds:
             return None
         return rate_of(c, self.fs)
@@ -126,7 +133,7 @@ class CaptureRateLearner:
         counts = self.all_counts if whole else self.counts
         if not counts:
             return "no holds seen (the stream never changed value)"
-        hist = ", ".join((f">{MAX_HOLD}" if k > MAX_HOLD else str(k)) + f": {v}"
+        hist = ", ".join((f">{self.max_hold}" if k > self.max_hold else str(k)) + f": {v}"
                          for k, v in sorted(counts.items()))
         what = "the whole stream" if whole else f"the last {len(self.holds)} holds"
         return f"hold lengths in samples at {self.fs:g} Hz over {what}: {hist}"

@@ -58,6 +58,22 @@ class EstimatorConfig:
                                             "freeze test assumes this (slow, so conservative) "
                                             "capture rate: a slow hold is not taken for a "
                                             "freeze", lo=0.1, hi=2000.0)
+    capture_window_holds: int = param(48, "the capture rate is read off the last this many "
+                                      "holds (runs of identical samples); a new rate is "
+                                      "followed after half of them", lo=2, hi=100000)
+    capture_min_holds: int = param(12, "the capture rate is known once this many holds are in "
+                                   "the window", lo=1, hi=100000)
+    capture_max_hold_samples: int = param(50, "a hold longer than this many samples is not a "
+                                          "capture period (a freeze, a ship at rest): left out "
+                                          "of the capture-rate learning", lo=1, hi=100000)
+    capture_gap_samples: float = param(1.5, "no message for longer than this many samples is "
+                                       "a gap in the stream: the hold across it is left out of "
+                                       "the capture-rate learning", lo=1.0, lo_open=True,
+                                       hi=1000.0)
+    capture_change_fraction: float = param(0.1, "the learned capture rate moves (and the "
+                                           "freeze threshold with it) when the stream's rate "
+                                           "differs from it by more than this fraction",
+                                           lo=0.0, hi=10.0)
     freeze_threshold: int = param(0, "identical samples in a row that mean frozen; 0 = from the "
                                   "rates: samples per capture + 2 (7 at 20 Hz as in the thesis)",
                                   lo=0, hi=10000)
@@ -201,6 +217,9 @@ class EstimatorConfig:
         if not lo <= 1.0 <= hi:
             raise ConfigError(f"quaternion_norm_range {list(self.quaternion_norm_range)} must "
                               "contain 1")
+        if self.capture_min_holds > self.capture_window_holds:
+            raise ConfigError(f"capture_min_holds {self.capture_min_holds} must be at most "
+                              f"capture_window_holds {self.capture_window_holds}")
         if self.quaternion_count_tol < self.quaternion_normalise_tol:
             raise ConfigError(f"quaternion_count_tol {self.quaternion_count_tol:g} must be at "
                               f"least quaternion_normalise_tol {self.quaternion_normalise_tol:g}")

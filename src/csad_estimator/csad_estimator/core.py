@@ -226,7 +226,11 @@ class PoseEstimator(Estimator):
         self.config = config
         self.model = model
         self.counters = Counters()
-        self.learner = CaptureRateLearner(config.rate_hz)
+        self.learner = CaptureRateLearner(
+            config.rate_hz, window=config.capture_window_holds,
+            min_holds=config.capture_min_holds, max_hold=config.capture_max_hold_samples,
+            gap_samples=config.capture_gap_samples,
+            change_fraction=config.capture_change_fraction)
         self.capture_configured = None if config.capture_auto else float(config.capture_rate_hz)
         self.rate_warning = ""
         self._quaternion = checks.Quaternion(config, self.counters)
