@@ -90,12 +90,17 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
         # a topic is subscribed in ROS only while the app watches its channel
         def bridge_readers(topic):
             return sum(1 for i in probe.get_subscriptions_info_by_topic(topic)
-                       if i.node_name == READER_NODE)
-        assert bridge_readers("/csad/state/estimate") == 0
+                       if i.node_name in ("live", READER_NODE))
+        # no channel watched: no reader of the bridge in the graph, /clock included (but for
+        # /parameter_events, silent while nobody changes a parameter)
+        client.pump(0.5)                             # several sends of the bridge
+        data = [t for t in graph_topics if t != "/parameter_events"]
+        assert {t: bridge_readers(t) for t in data} == {t: 0 for t in data}
         # state/estimate: the messages decode to what the estimator published
         sid = client.subscribe("/csad/state/estimate")
         client.wait(lambda: len(client.data[sid]) >= 30, 30, "30 state/estimate messages")
         assert bridge_readers("/csad/state/estimate") == 1
+        assert bridge_readers("/clock") == 1             # the app's time, while it watches
         matched = 0
         for _t, payload in client.data[sid]:
             m = deserialize_message(payload, Odometry)

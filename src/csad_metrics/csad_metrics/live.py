@@ -7,7 +7,8 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
   it as it decodes our bags; a topic is subscribed in ROS only while a client subscribes to its
   channel (best effort, so a slow or killed bridge never holds a publisher back; latched topics
   reliable and transient-local, so their last value arrives): with no app watching, the bridge
-  has no reader in the graph at all, not even of ``/clock``;
+  has no reader of the graph's data at all, not even of ``/clock`` (only of
+  ``/parameter_events``, silent while nobody changes a parameter);
 - what it costs (``live_core.LiveConfig``): its readers are never dispatched per message; at
   ``--send-hz`` (20 Hz of wall time) it takes what each reader holds: the newest message of a
   stream (history depth 1: a lockstep graph at hundreds of Hz wakes the bridge 20 times a
@@ -311,7 +312,6 @@ class LiveBridge(Node):
         self.channels = {}          # topic -> (foxglove Channel, ChannelSpec)
         self.subs = {}              # topic -> ROS subscription (on the reader node)
         self.readers = Node(READER_NODE, start_parameter_services=False)
-        self.param_events = None    # /parameter_events, while the app subscribes parameters
         self.unservable = {}        # topic -> reason
         self.fg_services = {}          # name -> type
         self.clock_ns = None
@@ -332,6 +332,10 @@ class LiveBridge(Node):
         from trajectory_msgs.msg import MultiDOFJointTrajectory
         self._scene_types = {"estimate": Odometry, "target": MultiDOFJointTrajectory,
                              "reference": MultiDOFJointTrajectory}
+        # always: no traffic while nobody changes a parameter, and a reader made when the app
+        # subscribes would miss the changes made while DDS matches it
+        self.create_subscription(interface_class("rcl_interfaces/msg/ParameterEvent"),
+                                 "/parameter_events", self._on_parameter_event, 100)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()
         self.create_timer(config.discovery_period_s, self._discover, clock=steady)
@@ -423,7 +427,8 @@ class LiveBridge(Node):
         return handle
 
     def _wanted(self):
-        want = {"/clock"} if "/clock" in self.channels else set()
+        """The topics an app watches (their channels, or the scene's inputs)."""
+        want = set()
         for topic, (ch, _spec, _cls) in self.channels.items():
             if ch.has_sinks():
                 want.add(topic)
@@ -448,15 +453,6 @@ class LiveBridge(Node):
                 cls, topic, lambda _data: None, qos, raw=True)
         for topic in set(self.subs) - want:
             self._unsubscribe(topic)
-        with self.lock:
-            watch_params = bool(self.param_subs)
-        if watch_params and self.param_events is None:
-            self.param_events = self.create_subscription(
-                interface_class("rcl_interfaces/msg/ParameterEvent"), "/parameter_events",
-                self._on_parameter_event, 100)
-        elif not watch_params and self.param_events is not None:
-            self.destroy_subscription(self.param_events)
-            self.param_events = None
 
     def _unsubscribe(self, topic):
         sub = self.subs.pop(topic, None)
