@@ -8,6 +8,7 @@ import pytest
 from csad_estimator.config import EstimatorConfig
 from csad_estimator.core import make_estimator
 from csad_model.config import ConfigError, build
+from csad_model.model import rot
 from csad_plant.config import PlantConfig
 from csad_plant.core import Plant
 
@@ -51,8 +52,7 @@ def eqs_4_4_to_4_7(stream, a=0.3, b=0.05, limit=LIMIT):
             eta_f_new = a * np.array([x, y, psi_u]) + (1 - a) * eta_f        # (4.4)
             deta = (eta_f_new - eta_f) / h                                   # (4.5)
             deta_f = b * deta + (1 - b) * deta_f                             # (4.6)
-            c, s = math.cos(eta_f_new[2]), math.sin(eta_f_new[2])
-            R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            R = rot(eta_f_new[2])                                            # R(psi_f)
             nu_raw = R.T @ deta_f                                            # (4.7)
             lim = limit * h * 100.0
             nu = nu + np.clip(nu_raw - nu, -lim, lim)                        # Table 4.3
