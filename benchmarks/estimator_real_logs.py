@@ -1,7 +1,8 @@
 """The real 2017 logs through the estimator of kind thesis (Section 4.3.1's fault handling with
 its default derivative, tracking; column "thesis"), the observer and the plain derivative filter
-(the lab's original, eqs. 4.4-4.7 without limits), side by side: freezes detected, largest velocity change per 100 Hz sample,
-velocity noise (std of the change per sample). Run: python benchmarks/estimator_real_logs.py"""
+(the lab's original, eqs. 4.4-4.7 without limits), side by side: freezes detected, largest
+velocity change per 100 Hz sample, velocity noise (std of the change per sample).
+Run: python benchmarks/estimator_real_logs.py"""
 import glob
 from pathlib import Path
 
