@@ -9,6 +9,9 @@ from csad_model.config import build
 from csad_model.frames import ned_to_body
 
 MODEL = csad_model.load("lab2")
+#: the columns of simulate's log (tau: the force that acted)
+LOG_COLUMNS = ("t", "x", "y", "psi", "u", "v", "r", "tau_x", "tau_y", "tau_n")
+COL = {name: i for i, name in enumerate(LOG_COLUMNS)}
 
 
 def config(**kw):

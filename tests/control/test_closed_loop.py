@@ -10,7 +10,7 @@ import csad_model
 from csad_control.core import Target
 from csad_control.laws import kinematics
 
-from closed_loop import MODEL, config, lyapunov_v1_v2, simulate
+from closed_loop import COL, MODEL, config, lyapunov_v1_v2, simulate
 
 pytestmark = pytest.mark.core
 
@@ -69,7 +69,7 @@ def test_l1_w_hat_converges_to_a_constant_ned_disturbance():
     ctl, log = simulate(cfg, (1.0, 0.5, math.radians(20)), 120.0, w_ned=w)
     assert np.allclose(ctl.l1.w_hat, w, atol=0.02 * np.linalg.norm(w))
     # and the position holds despite the disturbance
-    assert abs(log[-1, 1] - 1.0) < 0.003 and abs(log[-1, 2] - 0.5) < 0.003
+    assert abs(log[-1, COL["x"]] - 1.0) < 0.003 and abs(log[-1, COL["y"]] - 0.5) < 0.003
 
 
 def test_l1_predictor_lyapunov_function_decreases():

@@ -46,7 +46,7 @@ def test_a_lost_estimate_is_a_safe_step_reported_at_error(ros):
     got = []
     node.pub_diag.publish = got.append
     try:
-        now = node.get_clock().now().nanoseconds
+        now = node.get_clock().now().nanoseconds - NS    # stamps in the past: none refused
         for k in range(50):
             _pair(node, now + k * TICK)
         for k in range(50, 60):
@@ -109,7 +109,7 @@ def test_lockstep_waits_for_the_attained_force_of_the_previous_tick(ros):
 def test_real_time_does_not_wait_for_the_attained_force(ros):
     node = _node(law="l1", handling="mrs", **{"attained.source": "topic"})
     try:
-        now = node.get_clock().now().nanoseconds
+        now = node.get_clock().now().nanoseconds - NS
         for k in range(5):
             _pair(node, now + k * TICK)
         assert node.counts["answers"] == 5 and node.held_ns is None
