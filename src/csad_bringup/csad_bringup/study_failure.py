@@ -296,7 +296,7 @@ def plot_paths(paths: dict, at_s: float, path_png, title: str):
         ax.legend(fontsize=7, loc="center")
     axs[0][0].set_ylabel("x North (m)")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 0.94))
     fig.savefig(path_png, dpi=110)
     plt.close(fig)
 
