@@ -86,8 +86,9 @@ def test_live_replay_publishes_at_the_recorded_pace_times_the_rate():
         out = p.stdout.read()
         assert p.returncode == 0, out
         assert len(got) == 6000
-        # 60 s of recorded poses at 10x: paced, so not faster than 6 s (a slow machine may
-        # take longer: no upper bound on wall time)
+        # 60 s of recorded poses at 10x: paced, so not faster than 6 s. A lower bound only:
+        # the replay sleeps until each message is due, so load can only lengthen the run (no
+        # upper bound on wall time, no speed claim)
         secs = float(out.split(" in ")[1].split(" s")[0])
         assert secs > 5.5, out
     finally:
