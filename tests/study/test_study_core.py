@@ -307,3 +307,16 @@ def test_a_worker_with_other_sources_refuses_to_run():
         execute([("k", resolve(run), 1.0)], ["iae"], "src-000000000000")
     rows = execute([("k", resolve(run), 1.0)], ["iae", "completed"], code_version())
     assert rows[0]["status"] == "ok" and rows[0]["completed"] is False and rows[0]["iae"] > 0
+
+
+def test_log_metrics_and_their_window_are_part_of_a_study_and_its_keys():
+    spec = parse(metrics=["iae", "excursion_m", "recovery_s"], after_s=80.0)
+    assert spec.after_s == 80.0 and spec.log_options() == {"after_s": 80.0, "paths": False}
+    assert parse().log_options() is None                   # no log kept without log metrics
+    with pytest.raises(ConfigError, match="after_s"):
+        parse(after_s=-1.0)
+    prof = resolve(study_spec.expand(spec)[0])
+    keys = {run_key(prof, 900.0, "c"), run_key(prof, 900.0, "c", spec.log_options()),
+            run_key(prof, 900.0, "c", {"after_s": 60.0, "paths": False})}
+    assert len(keys) == 3
+    assert run_key(prof, 900.0, "c", None) == run_key(prof, 900.0, "c")

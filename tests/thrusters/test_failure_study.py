@@ -205,3 +205,11 @@ def test_a_short_study_on_the_dask_engine_tabulates_the_log_excursion(tmp_path, 
     r = run(resolve(plan.runs[i]), max_time_s=100.0)
     row = next(x for x in s["rows"] if x["thruster"] == 3)
     assert row["excursion_m"] == sf.log_outcome(r.log, sf.AT_S)["excursion_m"]
+
+
+@pytest.mark.core
+def test_the_command_refuses_a_profile_without_six_thrusters_with_the_reason(capsys):
+    from csad_bringup.campaign import main
+    assert main(["--study", "thruster-failure", "--profile", "thesis_sim", "--serial"]) == 2
+    err = capsys.readouterr().err
+    assert "thesis_sim" in err and "thrusters.model: six" in err
