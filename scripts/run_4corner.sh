@@ -10,12 +10,14 @@
 #                          [--live] [--live-port P]
 #
 # --hosts splits the graph across two network namespaces (scripts/netns.sh up makes them): the
-# plant, guidance, metrics and recorder on the shore, the estimator and controller on the vessel;
+# plant, guidance, metrics and recorder on the shore, the estimator, controller (and allocator)
+# on the vessel (the hosts of the graph's description);
 # DDS crosses between them over UDP with subnet discovery. --live also starts the live view
 # (`ros2 run csad_metrics live`, for the Foxglove app; port 8765, or P, 0 = any free one) and
 # prints its address.
 # Leaves a run directory (default runs/<date>_<controller>_<handling>) with bag/ (rosbag2, MCAP),
-# summary.json, metrics.csv, logs/ and the plots; prints the metrics table.
+# summary.json, metrics.csv, logs/ (one per node, and commands.sh: the ros2 run lines) and the
+# plots (thrusters.png too with six thrusters); prints the metrics table.
 # Exit: 0 done, 1 a node died or no result in time, 2 bad arguments or a busy domain,
 # 3 test incomplete, 4 the bag does not reproduce the live metrics.
 set -euo pipefail
@@ -32,7 +34,7 @@ PLOTS=1
 HOSTS=""
 LIVE=0
 LIVE_PORT=8765
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { awk 'NR > 1 && /^#/ { sub(/^# ?/, ""); print; next } NR > 1 { exit }' "$0"; }
 die() { echo "run_4corner: $*" >&2; exit 2; }
 need_value() { [ "$2" -ge 2 ] || { echo "run_4corner: option $1 needs a value" >&2; usage >&2; exit 2; }; }
 while [ $# -gt 0 ]; do
@@ -266,6 +268,9 @@ if ! ros2 run csad_metrics evaluate "$RUN"; then
 fi
 if [ "$PLOTS" = 1 ]; then
   ros2 run csad_metrics plot "$RUN" > /dev/null && echo "plots: $RUN/{path,errors,metrics,inputs}.png"
+  # per-thruster thrust and azimuth when the bag has them (six thrusters); nothing otherwise
+  ros2 run csad_thrusters plot "$RUN" --if-present > /dev/null \
+    && [ -f "$RUN/thrusters.png" ] && echo "thruster plot: $RUN/thrusters.png" || true
 fi
 echo "run directory: $RUN"
 [ "$RC" = 0 ] || exit "$RC"

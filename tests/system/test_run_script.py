@@ -141,10 +141,10 @@ def test_hostile_file_names_run_no_code_and_the_progress_line(tmp_path):
 def test_six_thrusters_start_the_allocator_and_the_barrier_waits_for_it(tmp_path):
     """Issue 17: a profile whose plant has six thrusters: the script starts the allocator (the
     graph's description adds it), the plant's start barrier waits for its announcement, and
-    the run completes with the bag reproducing the live metrics."""
+    the run completes with the bag reproducing the live metrics and the per-thruster plot."""
     pfile = short_profile(tmp_path / "six.yaml", base=SIX)
     out = tmp_path / "run"
-    r = run_script("--profile", str(pfile), "--out", str(out), "--no-plots", timeout=900)
+    r = run_script("--profile", str(pfile), "--out", str(out), timeout=900)
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "agrees with the live summary" in r.stdout
     logs = out / "logs"
@@ -160,6 +160,8 @@ def test_six_thrusters_start_the_allocator_and_the_barrier_waits_for_it(tmp_path
     assert (logs / "allocator.log").stat().st_size > 0
     s = json.loads((out / "summary.json").read_text())
     assert s["completed"] is True
+    assert f"thruster plot: {out}/thrusters.png" in r.stdout
+    assert (out / "thrusters.png").stat().st_size > 1000
 
 
 def test_a_bag_that_disagrees_with_the_live_metrics_fails_the_run(tmp_path):
