@@ -105,3 +105,19 @@ def test_attained_pending_says_when_the_previous_ticks_force_has_not_arrived():
     off = Controller(config(law="l1"), MODEL)
     off.step(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), Target(TARGET))
     assert not off.attained_pending()                  # source applied: never waits
+
+
+def test_a_non_finite_attained_force_is_refused_counted_and_does_not_poison_l1():
+    """Review of #17: integrated, a NaN attained force makes w^ NaN for good (every later answer
+    a safe step); refused, the tick falls back to the applied force and is counted."""
+    target = Target(TARGET)
+    ctl = Controller(config(law="l1", handling="mrs", **{"attained.source": "topic"}), MODEL)
+    for k in range(50):
+        t = k * 0.01
+        out = ctl.step(t, (0.001 * k, 0.0, 0.0), (0.1, 0.0, 0.0), target)
+        ctl.set_attained((float("nan"), 0.0, 0.0) if k == 10 else out.tau_applied, t)
+    assert ctl.attained_refused == 1 and ctl.attained_missing == 1
+    assert ctl.diagnostics()["attained_refused"] == 1
+    assert all(x == x for x in ctl.l1.w_hat), ctl.l1.w_hat       # no NaN
+    ctl.set_attained((0.1, 0.0, 0.0), float("inf"))
+    assert ctl.attained_refused == 2

@@ -126,6 +126,7 @@ class Controller:
         self.safe_steps = 0                       # safe steps, for any reason
         self.attained_used = 0                    # ticks integrated with the attained force
         self.attained_missing = 0                 # ... with the applied one: none arrived
+        self.attained_refused = 0                 # non-finite attained forces refused
         self._attained = None                     # (tau_body, t_s) of the last attained force
         self.over_limit_ticks = 0                 # applied force above actuator_limit (total)
         self._window = _DemandWindow()
@@ -343,9 +344,14 @@ class Controller:
         """The force the thrusters attained (the allocator's ``control/tau_attained``) for the
         answer stamped ``t_s`` (s). With ``attained.source: topic`` the next tick integrates
         L1's predictor, I&I's adaptation and the MRS state with it instead of the applied
-        force; a force stamped otherwise than the previous tick is not used."""
-        self._attained = ((float(tau_body[0]), float(tau_body[1]), float(tau_body[2])),
-                          float(t_s))
+        force; a force stamped otherwise than the previous tick is not used. A non-finite force
+        or stamp is refused (counted in ``attained_refused``): integrated, it would turn L1's
+        w^ or I&I's phi^ non-finite for good (every later answer a safe step)."""
+        tau = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
+        if not _finite(tau) or not math.isfinite(t_s):
+            self.attained_refused += 1
+            return
+        self._attained = (tau, float(t_s))
 
     def attained_pending(self) -> bool:
         """True when the attained force is the source and the one answering the last tick has
@@ -418,6 +424,7 @@ class Controller:
         if cfg.attained.source == "topic":
             d["attained_used"] = self.attained_used
             d["attained_missing"] = self.attained_missing
+            d["attained_refused"] = self.attained_refused
         if cfg.law == "l1":
             d["w_hat_ned"] = self.l1.w_hat
             d["w_hat_at_bound"] = self.l1.saturated
