@@ -130,6 +130,14 @@ def test_a_bad_command_is_refused_by_the_core():
     with pytest.raises(ValueError, match="non-finite"):
         m.update_thrusters(0.0, (1.0, math.nan, 0, 0, 0, 0), DELTA_RAD)
     assert m.thrusters is None
+    # through update: refused before anything is added (review of #17: the generalized
+    # figures were added first, and a missing azimuth list was a TypeError)
+    with pytest.raises(ValueError, match="non-finite"):
+        m.update(0.1, ZERO3, ZERO3, (1.0, 0.0, 0.0), (0.5, 0.0, 0.0),
+                 thrust_n=(math.inf,) + (0.0,) * 5, alpha_rad=DELTA_RAD)
+    with pytest.raises(ValueError, match="both"):
+        m.update(0.1, ZERO3, ZERO3, (1.0, 0.0, 0.0), (0.5, 0.0, 0.0), thrust_n=(0.0,) * 6)
+    assert m.samples == 0 and m.total.iae == 0.0 and m.thrusters is None
 
 
 def _sample(j, ns, now=None, thrust=(0.5,) * 6):

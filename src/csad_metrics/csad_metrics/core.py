@@ -110,11 +110,21 @@ def shaft_power_w(propeller: PropellerConfig, thrust_n) -> list[float]:
 
 
 def _check_thrusters(thrust_n, alpha_rad):
+    if thrust_n is None or alpha_rad is None:
+        raise ValueError("per-thruster metrics need both the thrusts and the azimuths")
     if len(thrust_n) != N_THRUSTERS or len(alpha_rad) != N_THRUSTERS:
         raise ValueError(f"per-thruster metrics need {N_THRUSTERS} thrusts and azimuths, got "
                          f"{len(thrust_n)} and {len(alpha_rad)}")
     if not all(math.isfinite(x) for x in (*thrust_n, *alpha_rad)):
         raise ValueError("per-thruster metrics: non-finite thrust or azimuth refused")
+
+
+def _check_thrusters_fast(thrust_n, alpha_rad):
+    """_check_thrusters, cheap when the command is good (the twin's every tick)."""
+    if (thrust_n is None or alpha_rad is None or len(thrust_n) != N_THRUSTERS
+            or len(alpha_rad) != N_THRUSTERS
+            or not math.isfinite(sum(thrust_n) + sum(alpha_rad))):    # inf or nan anywhere
+        _check_thrusters(thrust_n, alpha_rad)
 
 
 @dataclass
@@ -141,7 +151,11 @@ class Metrics:
     def update(self, t_s: float, eta_ned, nu_body, eta_ref, tau_body, leg: int = 0, *,
                thrust_n=None, alpha_rad=None) -> float:
         """Add the interval ending at ``t_s``; returns e at this tick. ``thrust_n`` and
-        ``alpha_rad`` (six each, or both None): the per-thruster command of this tick."""
+        ``alpha_rad`` (six each, or both None): the per-thruster command of this tick; a bad
+        one raises ValueError before anything is added (the generalized figures included)."""
+        thrusters = thrust_n is not None or alpha_rad is not None
+        if thrusters:
+            _check_thrusters_fast(thrust_n, alpha_rad)
         e = scaled_error(eta_ned, eta_ref)
         t0, t1, t2 = tau_body
         tau_norm = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
@@ -170,8 +184,8 @@ class Metrics:
         self._tau_norm_prev = tau_norm
         self.e = e
         self.samples += 1
-        if thrust_n is not None or alpha_rad is not None:
-            self.update_thrusters(t_s, thrust_n, alpha_rad, leg)
+        if thrusters:
+            self._add_thrusters(t_s, thrust_n, alpha_rad, leg)
         return e
 
     def _power_at_1n(self) -> tuple:
@@ -191,10 +205,11 @@ class Metrics:
         |n| = (|f| / (K_T rho D^4))^(1/2), so P scales as |f|^(3/2); P_i(1 N) comes from
         :func:`shaft_power_w` (the thrusters' functions) and a test holds the two forms equal.
         Written so because the twin calls this at every tick (about 8 times cheaper)."""
-        if len(thrust_n) != N_THRUSTERS or len(alpha_rad) != N_THRUSTERS:
-            _check_thrusters(thrust_n, alpha_rad)
-        if not math.isfinite(sum(thrust_n) + sum(alpha_rad)):    # inf or nan anywhere
-            _check_thrusters(thrust_n, alpha_rad)
+        _check_thrusters_fast(thrust_n, alpha_rad)
+        self._add_thrusters(t_s, thrust_n, alpha_rad, leg)
+
+    def _add_thrusters(self, t_s: float, thrust_n, alpha_rad, leg: int):
+        """update_thrusters after the check."""
         p1 = self._power_at_1n()
         power = [p1[i] * abs(thrust_n[i]) ** 1.5 for i in range(N_THRUSTERS)]
         tot = self.thrusters
