@@ -167,5 +167,10 @@ def test_the_barrier_is_public_and_its_timings_are_node_parameters(ros):
         res = plant.set_parameters([Parameter("node.recorder_wait_max_s", value=-1.0)])
         assert not res[0].successful
         assert plant.get_parameter("node.recorder_wait_max_s").value == 10.0
+        # read once at start (review of #16): refused at run time, not accepted and ignored
+        for name, value in (("node.mode", "realtime"), ("node.realtime_warmup_s", 5.0)):
+            res = plant.set_parameters([Parameter(name, value=value)])
+            assert not res[0].successful, name
+        assert plant.get_parameter("node.mode").value == "lockstep"
     finally:
         plant.destroy_node()

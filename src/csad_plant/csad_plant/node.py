@@ -61,7 +61,10 @@ class PlantNode(Node):
         super().__init__("plant", **kwargs)
         self.params = ConfigParameters(self, PlantConfig, on_change=self._on_change,
                                        read_only=("dynamics.rate_hz",))
-        self.node_params = ConfigParameters(self, PlantNodeConfig, prefix="node.")
+        # mode and realtime_warmup_s are read once, here: read-only (a change at run time
+        # would be accepted and do nothing)
+        self.node_params = ConfigParameters(self, PlantNodeConfig, prefix="node.",
+                                            read_only=("mode", "realtime_warmup_s"))
         self.plant = Plant(self.params.config)
         self.ns = self.plant.dt_ns
         self.lockstep = self.node_params.config.mode == "lockstep"
