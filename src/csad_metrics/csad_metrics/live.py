@@ -38,7 +38,6 @@ import signal
 import sys
 import threading
 import time
-from pathlib import Path
 
 import foxglove
 import rclpy
