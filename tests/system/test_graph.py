@@ -110,7 +110,8 @@ def test_estimator_destroyed_and_recreated_controller_goes_safe_and_recovers(ros
     from csad_estimator.node import EstimatorNode
     from csad_bringup.graph import node_overrides
     nodes = _graph("l1", "mrs", {"plant": {"node.lockstep_timeout_s": 0.02},
-                                 "controller": {"node.max_estimate_age_s": 0.3}})
+                                 "controller": {"node.max_estimate_age_s": 0.3,
+                                                "node.watchdog_in_sim": True}})
     ex = make_executor()
     state = {"phase": 0, "safe_seen": 0}
 

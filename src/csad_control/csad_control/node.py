@@ -19,7 +19,9 @@ Safety: the incoming Odometry is decoded once into the estimate's named state
 (:func:`estimate_state`: pose variance >= ``csad_common.msgs.LOST_VARIANCE`` is LOST, the wire
 contract); the core's ``command`` turns a lost estimate or a refused input into a safe step (the
 force ramps to zero) and keeps the reason, reported on /diagnostics at ERROR. An estimate older
-than ``node.max_estimate_age_s`` (checked on the node's clock) does the same from the watchdog.
+than ``node.max_estimate_age_s`` (checked on the node's clock) does the same from the watchdog,
+in real time (on simulated time only with ``node.watchdog_in_sim``: in lockstep a drop-out
+answers nothing, the plant holds the thrust and the twin does the same).
 Non-finite inputs are refused and counted. Stamps follow the one policy of
 ``csad_common.stamps``: an estimate or target stamped more than ``node.max_future_s`` ahead of
 the node's clock is refused and counted (``refused_future``, WARN) and never becomes the latest
@@ -61,6 +63,10 @@ class ControllerNodeConfig:
                                       "zero (s)", lo=0.01, hi=60.0)
     watchdog_period_s: float = param(0.05, "period of the staleness check (s)", lo=0.001,
                                      hi=10.0)
+    watchdog_in_sim: bool = param(False, "run the staleness check on simulated time too (in "
+                                  "lockstep a drop-out answers nothing and the plant holds the "
+                                  "thrust, as the offline twin does; a safe step published by "
+                                  "the watchdog would be taken as the sample's answer)")
     diagnostics_period_s: float = param(1.0, "period of /diagnostics (s)", lo=0.01, hi=60.0)
     max_pending: int = param(200, "estimates or targets kept while waiting for their pair",
                              lo=1, hi=100000)
@@ -118,7 +124,8 @@ class ControllerNode(Node):
         self.last_future = ""
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
         self._wait_timer = None
-        self.create_timer(self.node_params.config.watchdog_period_s, self._on_watchdog)
+        if not self.lockstep or self.node_params.config.watchdog_in_sim:
+            self.create_timer(self.node_params.config.watchdog_period_s, self._on_watchdog)
         self.create_timer(self.node_params.config.diagnostics_period_s, self._diagnostics)
         c = self.params.config
         self.get_logger().info(f"controller ready: {c.law} with {c.handling}, model {c.vessel}, "
