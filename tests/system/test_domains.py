@@ -1,6 +1,7 @@
 """Issue 10 item 13: a run's ROS domain keeps its Fast DDS ports below the ephemeral range, apart
 from the test suite's domains, and a second graph on a domain is refused before it starts."""
 import os
+import re
 import subprocess
 import sys
 import time
@@ -22,10 +23,11 @@ def test_the_run_domains_keep_their_ports_below_the_ephemeral_range():
     assert lo == run_helpers.TEST_DOMAIN_MAX + 1 and lo <= hi
     assert 7400 + 250 * hi + 249 < eph              # the highest port of the highest domain
     assert 7400 + 250 * (hi + 1) + 249 >= eph or hi == 232
-    # the test suite's own domains (scripts/test.sh, tests/conftest.py) stay below the range
-    assert int(os.environ["ROS_DOMAIN_ID"]) <= run_helpers.TEST_DOMAIN_MAX
-    test_sh = (ROOT / "scripts/test.sh").read_text()
-    assert f"% {run_helpers.TEST_DOMAIN_MAX}) + 1" in test_sh
+    # the test suite's own domains (tests/conftest.py claims one of 1..TEST_DOMAIN_MAX) stay
+    # below the range and below the script's
+    assert 1 <= int(os.environ["ROS_DOMAIN_ID"]) <= run_helpers.TEST_DOMAIN_MAX
+    conftest = (ROOT / "tests/conftest.py").read_text()
+    assert re.search(rf"^TEST_DOMAIN_MAX = {run_helpers.TEST_DOMAIN_MAX}\b", conftest, re.M)
     assert run_helpers.max_domain(32768) == 100 and run_helpers.max_domain(7650) == 0
 
 
