@@ -370,3 +370,44 @@ def test_metrics_node_refuses_a_malformed_command_and_reports_it(ros):
         ex.shutdown()
         node.destroy_node()
         io.destroy_node()
+
+
+@pytest.mark.core
+def test_a_join_stuck_on_a_missing_input_names_it():
+    """Samples that wait for an input which never comes (node.thrusters on, no allocator):
+    the join names what the oldest one lacks, so the node can report it instead of OK."""
+    from csad_metrics.join import MetricsJoin
+    j = MetricsJoin(expect_thrusters=True)
+    assert j.missing() == []
+    for k in range(1, 4):
+        ns = k * 10 * MS
+        j.add_estimate(ns, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+        j.add_target(ns, (0.0, 0.0, 0.0), 0, False)
+        j.add_tau(ns, (0.0, 0.0, 0.0))
+    assert len(j.pending) == 3 and j.target.samples == 0
+    assert j.missing() == ["thrusters"]
+
+
+@pytest.mark.ros
+def test_metrics_node_without_its_thruster_input_is_not_ok(ros):
+    """node.thrusters on and no thrusters/command: the diagnostic is WARN and says what is
+    missing (it said OK, "recording", while no sample ever completed)."""
+    from csad_common import diagnostics as dg
+    from csad_metrics.node import STUCK_SAMPLES, MetricsNode
+    from rclpy.parameter import Parameter
+    node = MetricsNode(namespace="/csad", parameter_overrides=[
+        Parameter("node.thrusters", value=True)])
+    sent = []
+    node.pub_diag.publish = sent.append
+    try:
+        for k in range(1, STUCK_SAMPLES + 2):
+            ns = k * 10 * MS
+            node.join.add_estimate(ns, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+            node.join.add_target(ns, (0.0, 0.0, 0.0), 0, False)
+            node.join.add_tau(ns, (0.0, 0.0, 0.0))
+        node._diagnostics()
+        st = [s for d in sent for s in d.status if s.name == "csad/metrics"][-1]
+        assert st.level == dg.WARN
+        assert "none complete: no thrusters" in st.message
+    finally:
+        node.destroy_node()

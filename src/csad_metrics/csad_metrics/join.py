@@ -146,6 +146,20 @@ class MetricsJoin:
         self._get(ns).thrusters = (thrust, alpha)
         return self._flush()
 
+    def missing(self) -> list[str]:
+        """The inputs the oldest waiting sample still lacks (empty when none waits)."""
+        if not self.pending:
+            return []
+        s = self.pending[min(self.pending)]
+        need = [("estimate", s.eta), ("target", s.target), ("tau", s.tau)]
+        if self.expect_truth:
+            need.append(("truth", s.truth))
+        if self.expect_reference:
+            need.append(("reference", s.reference))
+        if self.expect_thrusters:
+            need.append(("thrusters", s.thrusters))
+        return [name for name, v in need if v is None]
+
     def _complete(self, s: Sample) -> bool:
         return (s.eta is not None and s.target is not None and s.tau is not None
                 and (not self.expect_truth or s.truth is not None)

@@ -40,6 +40,10 @@ from csad_thrusters.msgs import command_from_msg
 from .config import MetricsConfig
 from .join import MetricsJoin
 
+#: This many samples waiting with none complete is reported (2 s of a 100 Hz graph): an input
+#: the join expects is not coming.
+STUCK_SAMPLES = 200
+
 
 @dataclass(frozen=True)
 class MetricsNodeConfig:
@@ -196,6 +200,15 @@ class MetricsNode(Node):
         if j.refused_invalid_total:
             level = dg.WARN
             text += f"; {j.refused_invalid_total} invalid messages refused: {j.last_refusal}"
+        waiting = len(j.pending)
+        if not self.finished and waiting >= STUCK_SAMPLES:
+            # samples arrive but none completes: an input the join expects never comes (e.g.
+            # node.thrusters on without an allocator): say so instead of "recording"
+            level = dg.WARN
+            missing = ", ".join(j.missing()) or "?"
+            text += (f"; {waiting} samples waiting, none complete: no {missing} "
+                     "(is its publisher running, and is the node's configuration right?)")
+            vals["waiting"] = waiting
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             "csad/metrics", level, text, vals)))
 
