@@ -11,6 +11,7 @@ from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
+from csad_common import diagnostics as dg
 from csad_common.diagnostics import values_of
 from csad_common.msgs import ns_to_stamp, pose_msg, stamp_to_ns
 from csad_common.qos import DATA, DIAG
@@ -113,3 +114,21 @@ def test_learning_mode_is_reported_until_the_rate_is_known(ros):
     assert spin_until(ex, lambda: any(values_of(d)["mode"] == "learning" and d.level == b"\x01"
                                        and "learning the capture rate" in d.message
                                        for d in diags), WAIT_S)
+
+
+def test_a_failed_variance_test_is_not_ok(ros):
+    """Poses noisier than the filter's variance limit (1 mm here; alternating +-3 mm across the
+    track, inside the 1 cm jump threshold): the variance test fails and /diagnostics says so at
+    WARN (it said OK while the test was failing)."""
+    est, drv, ex, got, diags = _setup([Parameter("variance_limit_m", value=0.001)])
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", qos_profile_sensor_data)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
+    for k in range(300):
+        now = drv.get_clock().now().nanoseconds
+        pub.publish(pose_msg((0.001 * k, 0.003 * (-1) ** k, 0.2), ns_to_stamp(now)))
+        t_end = time.monotonic() + 0.01
+        while time.monotonic() < t_end:
+            ex.spin_once(timeout_sec=0.002)
+    assert est.core.diagnostics()["variance_test_failed"]
+    assert spin_until(ex, lambda: any("variance test failed" in d.message and d.level == dg.WARN
+                                      for d in diags), WAIT_S)

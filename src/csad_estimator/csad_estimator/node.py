@@ -228,6 +228,12 @@ class EstimatorNode(Node):
                     f"{self.node_params.config.max_age_s:g} s dropped")
         if d["state_resets"]:
             level = max(level, dg.WARN)
+        if d["variance_test_failed"]:
+            # the innovation is noisier than the filter is tuned for: the estimate is published
+            # but it is not what the tuning promises
+            level = max(level, dg.WARN)
+            msg += (f"; variance test failed: innovation std above "
+                    f"{self.core.config.variance_limit_m:g} m")
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(),
                                        dg.status("csad/estimator", level, msg, d)))
 
