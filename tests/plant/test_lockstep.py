@@ -146,15 +146,35 @@ def test_late_commands_are_taken_only_when_newest():
     assert hs.last_cmd_ns == 40 * MS
 
 
-def test_between_samples_every_command_is_taken():
-    """Today's rule (docs/LOCKSTEP.md): with no sample awaited (the recorder wait, the barrier)
-    a command is applied whatever its stamp."""
+def test_between_samples_a_command_newer_than_every_applied_one_is_taken():
+    """With no sample awaited (the recorder wait, the barrier) a command is applied when it is
+    newer than every command applied so far (a sample that ended unanswered does not count)."""
     hs = ls.SampleHandshake()
     hs.begin(20 * MS)
     hs.end(20 * MS)
     assert hs.awaited_ns is None
     assert hs.offer(5 * MS) == ls.LATE_TAKEN
-    assert hs.last_cmd_ns == 5 * MS
+    assert hs.offer(4 * MS) == ls.LATE_IGNORED       # older than the one just applied
+
+
+def test_a_late_answer_after_a_newer_answer_is_not_applied_between_samples():
+    """Sample j times out, j+1 is answered, then j's answer arrives while the plant waits
+    between samples (the recorder): the older force must not go back on the ship (it did,
+    and during the next sample's wait every command newer than t_j was taken)."""
+    hs = ls.SampleHandshake()
+    hs.begin(10 * MS)
+    hs.expect(0, S, True)
+    assert hs.wait(2 * S) is None and hs.timed_out          # j = 10 ms gave up
+    hs.end(10 * MS)
+    hs.begin(20 * MS)
+    hs.expect(0, S, True)
+    assert hs.offer(20 * MS) == ls.ANSWER                   # j+1 answered
+    hs.end(20 * MS)
+    assert hs.offer(10 * MS) == ls.LATE_IGNORED             # j's late answer, between samples
+    hs.begin(30 * MS)
+    hs.expect(0, S, True)
+    assert hs.offer(10 * MS) == ls.LATE_IGNORED             # nor during the next wait
+    assert hs.offer(30 * MS) == ls.ANSWER
 
 
 def test_reset_forgets_the_newest_command():

@@ -124,7 +124,8 @@ class SampleHandshake:
 
     awaited_ns: int | None = None
     answered: bool = False
-    last_cmd_ns: int = -1          # the newest sample a command was taken for
+    last_cmd_ns: int = -1          # the newest sample a command was taken for (or ended)
+    newest_taken_ns: int = -1      # the newest stamp of a command actually applied
     deadline_ns: int | None = None
     timed_out: bool = False
     _expecting: bool = False
@@ -133,6 +134,7 @@ class SampleHandshake:
     def reset(self):
         """A plant reset: the run starts again at t = 0, every stamp is new."""
         self.awaited_ns, self.answered, self.last_cmd_ns = None, False, -1
+        self.newest_taken_ns = -1
         self.deadline_ns, self.timed_out = None, False
 
     def begin(self, t_ns: int):
@@ -146,18 +148,23 @@ class SampleHandshake:
     def offer(self, stamp_ns: int) -> str:
         """The decision for a command stamped ``stamp_ns`` (a stamp the stamp policy accepted).
 
-        Between samples (none awaited) every command is taken (LATE_TAKEN) and becomes the
-        newest; while a sample is awaited, a command for another sample is taken only when its
-        stamp is newer than every command taken so far.
+        Between samples (none awaited) a command is taken (LATE_TAKEN) only when it is newer
+        than every command applied so far: a late answer to a sample that timed out, arriving
+        after a later sample was answered, would put an older force back on the ship. While a
+        sample is awaited, a command for another sample is taken only when its stamp is newer
+        than every command taken so far and every sample ended.
         """
         aw = self.awaited_ns
         if aw is not None and stamp_ns == aw:
             if self.answered:
                 return REPEAT
             self.answered = True
+            self.newest_taken_ns = max(self.newest_taken_ns, stamp_ns)
             return ANSWER
-        if aw is None or stamp_ns > self.last_cmd_ns:
-            self.last_cmd_ns = stamp_ns
+        if (aw is None and stamp_ns > self.newest_taken_ns) or (
+                aw is not None and stamp_ns > self.last_cmd_ns):
+            self.last_cmd_ns = max(self.last_cmd_ns, stamp_ns)
+            self.newest_taken_ns = stamp_ns
             return LATE_TAKEN
         return LATE_IGNORED
 
