@@ -124,6 +124,9 @@ def test_the_study_has_one_case_per_law_and_thruster_and_refuses_a_profile_witho
     assert len(plan.runs) == len(plan.first) == 21                  # 21 distinct runs
     with pytest.raises(ConfigError, match="thrusters.model: six"):
         sf.failure_spec("thesis_sim")
+    # the default profile lab2 has the six thrusters: the study runs on it as on lab2_six
+    # (which differs from it only in the attained force)
+    assert sf.failure_spec().profile == "lab2"
 
 
 @pytest.mark.core
