@@ -204,6 +204,11 @@ def change_ref(a, b, key, lo, hi):
     return check
 
 
+SIX_LAB2 = ("lab2 runs CSAD's six thrusters (issue 17): a thruster is at its limit in about "
+            "16 % of the control ticks (the accelerations and brakings of every leg) for each "
+            "law, so the legs are flown at what the thrusters give and the lab-2 runs end "
+            "within a few seconds and a few per cent of IAE of one another")
+
 NOISE_42_SHORT = ("the lab-1 set-up's 20 Hz capture makes L1's predictor turn the velocity "
                   "estimate into a noisy force (see the first claim of this table).")
 NOISE_42 = ("the lab-1 set-up's 20 Hz capture makes the thesis estimator's velocity a "
@@ -312,7 +317,9 @@ CLAIMS = [
           "Section 4.3.3", similar("L2 14.4 pi", "L2 4.8 pi", "iae", 0.05)),
     Claim("4.5", "The up-scaled L2 reduces IAEW by 41 % (claim checked: a fall of 20 to "
           "60 %)", "Section 4.3.3", change("L2 14.4 pi", "L2 4.8 pi", "iaew", -0.60, -0.20),
-          why="the energy falls by about a third here, close to the thesis' 41 %."),
+          why="the energy is the same with both gains: " + SIX_LAB2 + "; L2 shapes L1's "
+              "response to its predictor error, not the force the saturated thrusters give. "
+              "(With the generalized force, before issue 17, it fell by about a third.)"),
     Claim("4.5", "The up-scaled L2 reduces IADC by 38 % (claim checked: a fall of 20 to "
           "60 %)", "Section 4.3.3", change("L2 14.4 pi", "L2 4.8 pi", "iadc", -0.60, -0.20),
           why="the wear falls, by less than in the thesis: with the rewritten estimator of "
@@ -322,7 +329,10 @@ CLAIMS = [
     Claim("4.7", "Unconstrained L1 is more accurate than NP-NV (IAE) and faster, at higher "
           "IAEW and IADC", "Section 4.4.1",
           every(lower("L1 unconstr.", "NP-NV", "iae"), lower("L1 unconstr.", "NP-NV", "time_s"),
-                lower("NP-NV", "L1 unconstr.", "iaew"), lower("NP-NV", "L1 unconstr.", "iadc"))),
+                lower("NP-NV", "L1 unconstr.", "iaew"), lower("NP-NV", "L1 unconstr.", "iadc")),
+          why="unconstrained L1 and NP-NV are level in IAE, time and energy (within 0.3 %, "
+              "the order changes from seed to seed): " + SIX_LAB2 + ". L1's IADC stays "
+              "higher."),
     Claim("4.7", "L1-MRS has a lower IADC than NP-NV", "Section 4.4.1",
           lower("L1 MRS", "NP-NV", "iadc")),
     Claim("4.7", "The MRS reduces L1's energy (IAEW below unconstrained L1)", "Section 4.5",
@@ -330,9 +340,12 @@ CLAIMS = [
     Claim("4.7", "With limits [5, 5, 3] the ship tracks better than with Table 4.6's (IAE "
           "below L1-MRS) and than NP-NV", "Section 4.4.1",
           every(lower("L1 MRS high", "L1 MRS", "iae"), lower("L1 MRS high", "NP-NV", "iae")),
-          why="better than L1-MRS, but only level with NP-NV (within about 1 %)."),
+          why="better than L1-MRS, but not than NP-NV (about 1.5 % above it): " + SIX_LAB2
+              + "."),
     Claim("4.7", "The higher allowance increases IAEW by 22 % against L1-MRS (claim checked: "
-          "+5 to +50 %)", "Section 4.4.1", change("L1 MRS high", "L1 MRS", "iaew", 0.05, 0.50)),
+          "+5 to +50 %)", "Section 4.4.1", change("L1 MRS high", "L1 MRS", "iaew", 0.05, 0.50),
+          why="the energy is the same with both allowances (within 1 %): " + SIX_LAB2 + "; "
+              "a larger MRS allowance asks for force the thrusters do not give."),
     Claim("4.7", "With limits [5, 5, 3] the IADC is similar to NP-NV's (within 20 %)",
           "Section 4.4.1", similar("L1 MRS high", "NP-NV", "iadc", 0.20),
           why="our MRS (the held reading of d(tau_c), actuators.py) removes more of the "
@@ -342,17 +355,21 @@ CLAIMS = [
           "governed reference eta_i; ERRATA)", "Section 4.4.1",
           every(change_ref("L1 CG", "NP-NV", "iae", -1.0, -0.40),
                 change_ref("L1 CG", "NP-NV", "iaew", -1.0, -0.40)),
-          why="the IAE against eta_i is far below NP-NV's, the IAEW is not: IAEW = IAE x "
-              "energy (eq. 2.90), and the governed run, well over twice as long, uses well "
-              "over twice NP-NV's energy. Against the target (the headline) both are higher."),
+          why="IAEW = IAE x energy (eq. 2.90), and the governed run, over twice as long, uses "
+              "more energy than NP-NV's: the IAEW's fall is smaller than the IAE's. Against "
+              "the target (the headline) both are higher."),
     Claim("4.7", "L1-CG lengthens the run by about 200 s (claim checked: +100 to +400 s "
-          "against NP-NV)", "Section 4.4.1", None),
+          "against NP-NV)", "Section 4.4.1", None,
+          why="the governed run is about 400 s longer than NP-NV's, at the edge of the "
+              "range (inside it on some seeds): the governor holds the reference back while "
+              "the thrusters saturate."),
     Claim("4.7", "L1 has consistently lower run times than NP-NV (every L1 variant without "
           "CG)", "Section 4.5",
           every(*[lower(a, "NP-NV", "time_s") for a in ("L1 unconstr.", "L1 MRS",
                                                          "L1 MRS high")]),
-          why="unconstrained L1 and L1-MRS high are faster, L1-MRS (Table 4.6 limits) is "
-              "a few per cent slower: its rate limits hold the force back at the corners."),
+          why="unconstrained L1 is level with NP-NV (273 s), the MRS variants are 1-2 % "
+              "slower (their rate limits hold the force back at the corners): " + SIX_LAB2
+              + "."),
 ]
 
 
@@ -368,8 +385,12 @@ CLAIMS = [c if c.check is not None else Claim(c.table, c.text, c.where, _cg_time
 
 
 #: Our reproduction's verdict per claim (by the start of its text) where it is the same on
-#: each of seeds 1, 2, 3 and on their mean (campaign --seeds 3 of 2026-12-13 23:00 UTC,
-#: docs/campaign.md); the others are left None.
+#: each of seeds 1, 2, 3 and on their mean (campaign --seeds 3 of 2026-12-14 02:20 UTC,
+#: lab2 with six thrusters and the attained force, docs/campaign.md); the others are left
+#: None. Flipped by issue 17 (six thrusters on lab2): "The up-scaled L2 reduces IAEW" and
+#: "The higher allowance increases IAEW" (True -> False), "L1-CG has far lower IAE" (False ->
+#: True); seed-dependent now: "Unconstrained L1 is more accurate than NP-NV" and "L1-CG
+#: lengthens the run" (True -> None).
 EXPECT = {
     "I&I unconstrained has the lowest IAE": True,
     "All the adaptive controllers reduce": False,
@@ -391,16 +412,14 @@ EXPECT = {
     "I&I-MRS still has a higher energy": True,
     "In the experiments the MRS reduces": True,
     "No significant difference in overall pose": True,
-    "The up-scaled L2 reduces IAEW": True,
+    "The up-scaled L2 reduces IAEW": False,
     "The up-scaled L2 reduces IADC": False,
-    "Unconstrained L1 is more accurate than NP-NV": True,
     "L1-MRS has a lower IADC than NP-NV": True,
     "The MRS reduces L1's energy": True,
     "With limits [5, 5, 3] the ship tracks": False,
-    "The higher allowance increases IAEW": True,
+    "The higher allowance increases IAEW": False,
     "With limits [5, 5, 3] the IADC": True,
-    "L1-CG has far lower IAE": False,
-    "L1-CG lengthens the run": True,
+    "L1-CG has far lower IAE": True,
     "L1 has consistently lower run times": False,
 }
 
