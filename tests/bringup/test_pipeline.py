@@ -32,8 +32,9 @@ def _r(spec):
 
 # ------------------------------------------------------------------ the description
 @pytest.mark.core
-def test_lab2_estimator_in_the_loop_no_allocator():
-    p = pl.describe("lab2")
+def test_lab1_estimator_in_the_loop_no_allocator():
+    """lab1 keeps the generalized force (docs/THRUSTERS.md): no allocator in its graph."""
+    p = pl.describe("lab1")
     assert p.feedback == "estimator" and not p.six
     assert set(p.names) == {"plant", "estimator", "controller", "guidance", "metrics"}
     assert p.names[-1] == "plant" and p.node("plant").has(pl.CLOCK)   # the clock starts last
@@ -77,7 +78,9 @@ def test_six_thrusters_add_the_allocator_and_the_barrier_waits_for_it():
     assert p.node("allocator").host == "vessel"
     assert "allocator" in _p(p.node("plant"))["node.wait_ready"].split(",")
     assert _p(p.node("metrics"))["node.thrusters"] == "true"     # per-thruster metrics
-    assert "node.thrusters" not in _p(pl.describe("lab2").node("metrics"))
+    assert "node.thrusters" not in _p(pl.describe("lab1").node("metrics"))
+    # the default profile runs CSAD's six thrusters, as the basin did
+    assert pl.describe("lab2").six and "allocator" in pl.describe("lab2").names
     assert p.stages.index(pl.CONTROL) < p.stages.index(pl.ALLOCATE) < p.stages.index(pl.ACTUATE)
     # the thesis simulator keeps the generalized force: no allocator
     assert "allocator" not in pl.describe("thesis_sim").names
