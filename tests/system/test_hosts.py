@@ -35,8 +35,12 @@ def test_the_loop_closes_across_two_hosts(tmp_path, hosts):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "agrees with the live summary" in r.stdout
     plant_log = (out / "logs" / "plant.log").read_text()
-    assert "graph ready: /csad/controller, /csad/estimator, /csad/guidance, /csad/metrics" \
-        in plant_log
+    # the plant's start barrier saw every node the graph's description says it waits for,
+    # across the link
+    from csad_bringup.pipeline import describe
+    want = sorted(f"/csad/{n}" for n in describe(str(pfile), law="l1", handling="mrs")
+                  .wait_ready())
+    assert f"graph ready: {', '.join(want)}" in plant_log, plant_log[-2000:]
     s = json.loads((out / "summary.json").read_text())
     assert s["completed"]
     # the same run offline: the split graph lost nothing and reordered nothing
