@@ -35,9 +35,8 @@ def stream_stats(eta: np.ndarray, hold: int) -> dict:
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
-    if "--ros-args" in argv:
-        argv = argv[:argv.index("--ros-args")]
+    from csad_common.cli import user_args
+    argv = user_args(argv)
     ap = argparse.ArgumentParser(prog="calibrate", description=__doc__.split("\n\n")[1])
     ap.add_argument("--profile", default="lab2")
     ap.add_argument("--logs", default=None, help="directory of the 2017 logs")
@@ -58,6 +57,13 @@ def main(argv=None):
     hold = max(1, round(prof.plant.dynamics.rate_hz / prof.plant.mocap.capture_rate_hz))
     r = stream_stats(np.vstack(real), 2)
     p = Plant(prof.plant)
+    alloc = None
+    if p.six:
+        # CSAD's six thrusters (lab2): the generalized force through the profile's allocator
+        from csad_thrusters.allocation import Allocator
+
+        from csad_bringup.twin import allocator_config
+        alloc = Allocator(allocator_config(prof.path))
     out = []
     n = int(args.minutes * 6000)
     for k in range(n):
@@ -65,8 +71,12 @@ def main(argv=None):
         if m is not None:
             out.append(m.eta_ned)
         # a slow 4-corner-like motion: surge, then sway
-        p.command((1.0 if (k // 6000) % 2 == 0 else 0.0, 0.6 if (k // 6000) % 2 else 0.0,
-                   0.0), p.t)
+        tau = (1.0 if (k // 6000) % 2 == 0 else 0.0, 0.6 if (k // 6000) % 2 else 0.0, 0.0)
+        if alloc is None:
+            p.command(tau, p.t)
+        else:
+            a = alloc.allocate(tau)
+            p.command_thrusters(a.command_n, a.alpha_rad, p.t)
         p.advance()
     e = stream_stats(np.array(out), hold)
     rows = [("samples", r["samples"], e["samples"]),
