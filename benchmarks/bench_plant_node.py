@@ -45,7 +45,7 @@ except (KeyboardInterrupt, ExternalShutdownException):
 echo = subprocess.Popen([sys.executable, "-c", ECHO], start_new_session=True)
 time.sleep(1.0)
 plant = subprocess.Popen(["ros2", "run", "csad_plant", "plant", "--ros-args", "-r",
-                          "__ns:=/csad", "--params-file", str(ROOT / "config/profiles/lab2.yaml"),
+                          "__ns:=/csad", "--params-file", str(ROOT / "config/profiles/lab1.yaml"),
                           "-p", "node.diagnostics_period_s:=10.0"],
                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                          start_new_session=True)
@@ -94,7 +94,7 @@ print(f"  plant process CPU per step: {(c1 - c_start) / steps * 1e6:.0f} us")
 from csad_plant.core import Plant  # noqa: E402
 from csad_bringup.profiles import load_profile  # noqa: E402
 
-core = Plant(load_profile("lab2").plant)
+core = Plant(load_profile("lab1").plant)   # the generalized force: the echo answers it
 n = 20000
 t0 = time.perf_counter()
 for _ in range(n):

@@ -8,7 +8,7 @@ With ``--six`` the plant has CSAD's six thrusters (``thrusters.model: six``) and
 (``ros2 run csad_thrusters allocator``) sits between controller and plant: the latency is then
 from the sample to the per-thruster command applied (one more hop).
 
-Run: python benchmarks/bench_realtime.py [--seconds 60] [--recorder] [--six]
+Run: python benchmarks/bench_realtime.py [--seconds 60] [--recorder] [--generalized]
 """
 import argparse
 import os
@@ -27,7 +27,10 @@ ROOT = Path(__file__).resolve().parents[1]
 ap = argparse.ArgumentParser()
 ap.add_argument("--seconds", type=float, default=60.0)
 ap.add_argument("--recorder", action="store_true", help="record the run too (as run_4corner)")
-ap.add_argument("--six", action="store_true", help="six thrusters and the allocator (issue 17)")
+ap.add_argument("--six", action="store_true", help="six thrusters and the allocator (issue 17; "
+                "lab2's default)")
+ap.add_argument("--generalized", action="store_true",
+                help="the generalized force instead (lab2 before issue 17; no allocator)")
 args = ap.parse_args()
 os.environ.setdefault("ROS_DOMAIN_ID", "229")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -42,7 +45,11 @@ cmds = {
     "plant": ["csad_plant", "plant", "--ros-args", *ns, "--params-file", prof,
               "-p", "node.mode:=realtime"],
 }
-if args.six:
+if args.generalized:
+    cmds["plant"] += ["-p", "thrusters.model:=generalized"]
+    cmds["controller"] += ["-p", "attained.source:=applied"]
+else:
+    args.six = True               # lab2 runs CSAD's six thrusters
     cmds["plant"] += ["-p", "thrusters.model:=six"]
     cmds["allocator"] = ["csad_thrusters", "allocator", "--ros-args", *ns, *common]
 if args.recorder:
