@@ -133,9 +133,9 @@ def test_hostile_file_names_run_no_code_and_the_progress_line(tmp_path):
     assert any(pat.match(ln) for ln in prog), prog
     for ln in prog:
         assert ln.count("leg ") == 1, ln
-    # the commands came from the graph's description; lab2 has no allocator
+    # the commands came from the graph's description; lab2 runs six thrusters: the allocator
     cmds = (out / "logs" / "commands.sh").read_text()
-    assert "csad_plant plant" in cmds and "allocator" not in cmds
+    assert "csad_plant plant" in cmds and "csad_thrusters allocator" in cmds
 
 
 def test_six_thrusters_start_the_allocator_and_the_barrier_waits_for_it(tmp_path):

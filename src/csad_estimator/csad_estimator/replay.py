@@ -23,7 +23,7 @@ from pathlib import Path
 from csad_common.bag import BagError, BagReader, BagWriter, qos_dict
 from csad_common.cli import user_args
 from csad_model.config import ConfigError, build
-from csad_model.timebase import join_ns, ns_to_s
+from csad_model.timebase import join_ns, ns_to_s, split_ns
 
 from .config import EstimatorConfig
 from .core import make_estimator
@@ -211,8 +211,8 @@ def _restamp(data: bytes, offset_ns: int) -> bytes:
     """A CDR message whose first field is a std_msgs/Header with its stamp moved by offset_ns."""
     import struct
     sec, nsec = struct.unpack_from("<iI", data, 4)
-    ns = sec * 1_000_000_000 + nsec + offset_ns
-    return data[:4] + struct.pack("<iI", *divmod(ns, 1_000_000_000)) + data[12:]
+    ns = join_ns(sec, nsec) + offset_ns
+    return data[:4] + struct.pack("<iI", *split_ns(ns)) + data[12:]
 
 
 def replay_live(bag, rate: float = 1.0, namespace: str | None = None,
@@ -258,7 +258,7 @@ def replay_live(bag, rate: float = 1.0, namespace: str | None = None,
         for m in msgs:
             if m.topic not in pubs:
                 continue
-            due = t_wall0 + (m.t_ns - t_bag0) * 1e-9 / rate
+            due = t_wall0 + ns_to_s(m.t_ns - t_bag0) / rate
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
@@ -267,7 +267,7 @@ def replay_live(bag, rate: float = 1.0, namespace: str | None = None,
                 # the stamp on the replay's wall clock: now0 + (stamp - first) / rate
                 import struct
                 sec, nsec = struct.unpack_from("<iI", data, 4)
-                ns = sec * 1_000_000_000 + nsec
+                ns = join_ns(sec, nsec)
                 if stamp0 is None:
                     stamp0 = ns
                 target = now0 + int((ns - stamp0) / rate)

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from csad_common import msgdefs
 from csad_model.config import build, param
+from csad_model.timebase import join_ns, split_ns
 
 #: The shipped layout for the Foxglove app (relative to the project's root).
 LAYOUT = "config/foxglove/csad_dp.json"
@@ -250,7 +251,7 @@ def clock_ns(data: bytes) -> int:
     if len(data) < 12:
         raise ValueError("CDR Clock too short")
     sec, nsec = struct.unpack_from(end + "iI", data, 4)
-    return sec * 1_000_000_000 + nsec
+    return join_ns(sec, nsec)
 
 
 def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:
@@ -303,7 +304,7 @@ def scene_update(stamp_ns: int, frame_id: str, vessel=None, path=(), target=None
     from foxglove.messages import (Color, LinePrimitive, Point3, Pose, Quaternion,
                                    SceneEntity, SceneEntityDeletion, SceneUpdate, Timestamp,
                                    Vector3)
-    ts = Timestamp(stamp_ns // 1_000_000_000, stamp_ns % 1_000_000_000)
+    ts = Timestamp(*split_ns(stamp_ns))
 
     def color(c):
         return Color(r=c[0], g=c[1], b=c[2], a=c[3])

@@ -143,7 +143,7 @@ class AllocatorNode(Node):
         tol = stamps.s_to_ns(self.node_params.config.max_future_s)
         if stamps.check_stamp(ns, now, max_future_ns=tol) == stamps.FUTURE:
             self.counts["refused_future"] += 1
-            self.last_refusal = f"force stamped {(ns - now) * 1e-9:.3f} s ahead of the clock"
+            self.last_refusal = f"force stamped {stamps.ns_to_s(ns - now):.3f} s ahead of the clock"
             return
         tau = wrench_to_tau(msg)
         if not all(math.isfinite(x) for x in tau):
