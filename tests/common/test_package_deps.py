@@ -91,7 +91,9 @@ def key_of(module: str) -> str | None:
 def imports(pkg_dir: Path) -> dict[str, list[str]]:
     """Top-level modules imported by the package's Python code -> where (file:line)."""
     found: dict[str, list[str]] = {}
-    for py in sorted((pkg_dir / pkg_dir.name).rglob("*.py")):
+    # the package's modules and its launch files (installed in share/, run by ros2 launch)
+    sources = [*(pkg_dir / pkg_dir.name).rglob("*.py"), *(pkg_dir / "launch").glob("*.py")]
+    for py in sorted(sources):
         tree = ast.parse(py.read_text(), filename=str(py))
         for node in ast.walk(tree):
             if isinstance(node, ast.Constant) and isinstance(node.value, str):
