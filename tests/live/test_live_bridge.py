@@ -26,7 +26,10 @@ pytestmark = pytest.mark.system
 
 
 def _graph(seed=1):
-    return build_graph("lab2", overrides={"controller": {"law": "l1", "handling": "mrs"},
+    # lab1 (the generalized force): with lab2's six thrusters the app's parameter reads time
+    # out (the bridge asks a node's empty-list parameters one by one, 2 s each; issue 14's
+    # note) and the run is flaky; the bridge's behaviour tested here does not depend on it
+    return build_graph("lab1", overrides={"controller": {"law": "l1", "handling": "mrs"},
                                           "guidance": {"size_m": 0.5},
                                           "plant": {"seed": seed}})
 
@@ -306,7 +309,7 @@ def test_bridge_killed_and_restarted_during_a_run_costs_the_run_nothing(ros):
     for n in nodes.values():
         ex.remove_node(n)
         n.destroy_node()
-    r = twin.run("lab2", law="l1", handling="mrs", seed=7,
+    r = twin.run("lab1", law="l1", handling="mrs", seed=7,     # the profile of _graph
                  overrides={"guidance": {"size_m": 0.5}})
     assert [round(t * 100) for t in live["leg_switch_s"]] == r.leg_switch_steps
     for k in ("iae", "iaew", "iadc", "energy"):

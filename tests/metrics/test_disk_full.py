@@ -168,7 +168,10 @@ def test_disk_full_for_real_recorder(tmp_path):
     rec = pub = None
     try:
         bag = mnt / "bag"
-        rec = subprocess.Popen(["ros2", "run", "csad_metrics", "record", "-o", str(bag)],
+        # only the filler's topic: nothing else on the domain (a latched message another test
+        # left) can reach the bag
+        rec = subprocess.Popen(["ros2", "run", "csad_metrics", "record", "-o", str(bag),
+                                "--topics", "/fill"],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                start_new_session=True)
         pub = subprocess.Popen([sys.executable, "-c", _PUBLISHER])
