@@ -346,3 +346,19 @@ def test_the_disturbance_enters_in_the_body_frame():
     u, v, _r = p.nu
     assert v < 0.0 and abs(v) > 10.0 * abs(u)
     assert p.eta[0] > 0.0 and abs(p.eta[1]) < 0.1 * p.eta[0]
+
+
+def test_a_per_thruster_command_beyond_the_thrusters_is_counted():
+    """Six thrusters: a command beyond +1.5 / -0.8 N (no allocator sends one) is saturated by
+    the thruster and counted like a generalized force beyond the vessel's bound; commands at
+    the limits are not."""
+    from csad_bringup.profiles import load_profile
+    p = Plant(load_profile("lab2").plant)
+    p.command_thrusters([1.5, -0.8, 0.0, 0.0, 0.0, 0.0], [0.0] * 6, 0.0)
+    assert p.clamped == 0
+    p.command_thrusters([1e9] * 6, [0.0] * 6, 0.0)
+    assert p.clamped == 1
+    for _ in range(300):
+        p.measure()
+        p.advance()
+    assert all(f <= 1.5 for f in p.thruster_out.thrust_n)

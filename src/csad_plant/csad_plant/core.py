@@ -415,6 +415,12 @@ class Plant:
             raise ValueError("per-thruster commands need thrusters.model six; this plant takes "
                              "the generalized force")
         self.azimuths.command(thrust_n, alpha_rad)
+        pc = self.config.azimuths.thrusters.propeller
+        if any(not pc.thrust_min_n <= float(f) <= pc.thrust_max_n for f in thrust_n):
+            # beyond what a thruster gives: the thruster saturates it (its dynamics), and a
+            # command no allocator sends is counted (clamped_max_force, WARN), as a generalized
+            # force beyond the vessel's bound is
+            self.clamped += 1
         self.t_last_cmd = t_s
         self.timed_out = False
         self.commands += 1
