@@ -10,6 +10,7 @@ import json
 import os
 import re
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -203,6 +204,7 @@ def publish_cost():
     # one reliable publication, with 1 and 3 subscriber processes: CPU of the publishing process
     import sys  # noqa
     import rclpy  # noqa
+    from geometry_msgs.msg import WrenchStamped  # noqa
     from csad_common.qos import DATA  # noqa
 
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
