@@ -143,3 +143,54 @@ def test_the_cost_settings_are_checked_with_a_reason():
                       ({"no_such": 1}, "no_such")):
         with pytest.raises(ConfigError, match=word):
             core.live_config(bad)
+
+
+def test_a_parameter_declared_with_a_type_and_no_value_is_an_empty_array_of_that_type():
+    assert core.unset_value(core.DOUBLE_ARRAY) == (core.DOUBLE_ARRAY, [])
+    assert core.unset_value(core.STRING_ARRAY) == (core.STRING_ARRAY, [])
+    assert core.unset_value(core.BYTE_ARRAY) == (core.BYTE_ARRAY, b"")
+    assert core.unset_value(core.DOUBLE) == (core.NOT_SET, None)     # a scalar: not set
+    assert core.unset_value(core.NOT_SET) == (core.NOT_SET, None)
+    # the lists are new ones each time (a caller may fill one)
+    assert core.unset_value(core.DOUBLE_ARRAY)[1] is not core.unset_value(core.DOUBLE_ARRAY)[1]
+    assert core.from_ros(*core.unset_value(core.DOUBLE_ARRAY)) == []
+
+
+def test_a_job_answers_when_every_part_is_in_or_at_its_deadline_with_what_arrived():
+    job = core.Job("get", [])
+    job.start("/a")
+    job.start("/b")
+    job.finish("/a", [("x", core.DOUBLE, 1.0)])
+    assert not job.done.is_set()                       # /b pending
+    job.finish("/b", [], ["/b: bad"])
+    assert not job.done.is_set()                       # more parts may still be started
+    job.all_started()
+    assert job.done.is_set()
+    parts, errors = job.wait(0.0)
+    assert parts == {"/a": [("x", core.DOUBLE, 1.0)], "/b": []} and errors == ["/b: bad"]
+
+    # a part that never answers: the others are answered, the late one named, then dropped
+    job = core.Job("get", [])
+    job.start("/a")
+    job.start("/slow")
+    job.all_started()
+    job.finish("/a", [("x", core.INTEGER, 3)])
+    parts, errors = job.wait(0.05)
+    assert parts == {"/a": [("x", core.INTEGER, 3)]}
+    assert errors == ["/slow did not answer within 0.05 s"]
+    job.finish("/slow", [("y", core.INTEGER, 1)])      # too late: ignored
+    assert job.parts["/slow"] is None
+
+    # nothing started at all within the deadline (the ROS side never ran it)
+    job = core.Job("get", [])
+    assert job.wait(0.01) == ({}, ["the bridge did not start the request within 0.01 s"])
+    # a job with no parts (no node to ask) answers at once
+    job = core.Job("get", [])
+    job.all_started()
+    assert job.wait(0.0) == ({}, [])
+
+
+def test_request_timeout_is_checked():
+    assert core.LiveConfig().request_timeout_s == 5.0
+    with pytest.raises(ConfigError, match="request_timeout_s"):
+        core.live_config({"request_timeout_s": 0.0})

@@ -32,6 +32,7 @@ Prints ``live: ws://HOST:PORT (open in Foxglove: ...)`` on start; SIGINT/SIGTERM
 from __future__ import annotations
 
 import argparse
+import collections
 import logging
 import os
 import signal
@@ -46,13 +47,13 @@ from foxglove import MessageSchema, Parameter as FgParameter, ParameterType as F
 from foxglove.channels import SceneUpdateChannel
 from foxglove.websocket import Capability
 from rcl_interfaces.msg import Parameter as RosParameter, ParameterValue
-from rcl_interfaces.srv import DescribeParameters, GetParameters, ListParameters, \
-    SetParameters
+from rcl_interfaces.srv import DescribeParameters, GetParameters, GetParameterTypes, \
+    ListParameters, SetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.task import Future
 
 from csad_common.cli import split_ros_args
 from csad_common.spin import make_executor, set_parent_death_signal, watch_parent
@@ -99,33 +100,89 @@ def _ros_fields(pv: ParameterValue):
 
 
 class Gateway:
-    """Parameter and service calls for the app, on a node and executor of their own (the SDK
-    calls back from its own threads; one call at a time, under a lock)."""
+    """The app's parameter and service requests, answered through the nodes' standard services
+    by the bridge's own node, on the ROS side (its executor's thread).
 
-    def __init__(self, own_names, timeout_s: float = 2.0):
-        self.node = Node("live_gateway")
-        self.ex = SingleThreadedExecutor()
-        self.ex.add_node(self.node)
-        self.lock = threading.Lock()
+    The SDK calls back from its own threads and wants the answer as the callback's return
+    value: the callback submits a job and waits for it (a threading wait with a deadline, never
+    a ROS spin or service wait, and no SDK call from its thread: statuses are published from
+    the ROS side). The ROS side runs the job with asynchronous requests and never blocks: every
+    node at once, three rounds per node (the names; their types and descriptors; the values of
+    those that have one). A parameter declared with a type and no value (an empty list: ROS 2
+    keeps one so) is answered by no GetParameters request that names it (rclpy answers nothing
+    at all then), so it is not asked for: it is an empty array of its declared type.
+    """
+
+    def __init__(self, node: Node, own_names, timeout_s: float, report):
+        self.node = node
         self.timeout_s = timeout_s
-        self.own = set(own_names) | {self.node.get_fully_qualified_name()}
+        self.report = report                    # called on the ROS side only
+        self.own = set(own_names)
         self.clients = {}
+        self.queue: collections.deque = collections.deque()   # from the SDK's threads
+        self.steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._spent_timers = []
 
-    def _client(self, srv, name):
-        key = (srv, name)
-        if key not in self.clients:
-            self.clients[key] = self.node.create_client(srv, name)
-        return self.clients[key]
+    # ------------------------------------------------------------ the SDK's threads
+    def _submit(self, kind: str, args):
+        job = core.Job(kind, args)
+        self.queue.append(job)
+        self._wake()
+        parts, errors = job.wait(self.timeout_s)
+        if errors:
+            self.post(lambda: self.report(errors))
+        return parts, errors
 
-    def _call(self, srv, name, request):
-        cli = self._client(srv, name)
-        if not cli.wait_for_service(timeout_sec=self.timeout_s):
-            raise core.LiveError(f"no service {name}")
-        fut = cli.call_async(request)
-        self.ex.spin_until_future_complete(fut, timeout_sec=self.timeout_s)
-        if not fut.done() or fut.result() is None:
-            raise core.LiveError(f"{name} did not answer within {self.timeout_s:g} s")
-        return fut.result()
+    def post(self, fn):
+        """Run ``fn()`` on the ROS side (from any thread)."""
+        self.queue.append(fn)
+        self._wake()
+
+    def _wake(self):
+        """The ROS side drains the queue at once: a task on the node's executor (create_task
+        is thread-safe and wakes a waiting spin; the wheels' EventsExecutor has no guard
+        conditions). A node in no executor yet answers nothing: the jobs time out."""
+        ex = self.node.executor
+        if ex is not None:
+            ex.create_task(self._drain)
+
+    def get(self, names):
+        """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
+        one-line errors of the names it could not read (reported)."""
+        parts, errors = self._submit("get", list(names))
+        return [_fg_parameter(core.join_name(node, n), t, v)
+                for node in sorted(parts) for n, t, v in parts[node]], errors
+
+    def set(self, params):
+        """Set the app's parameters on their nodes; returns the values they hold afterwards
+        and the errors (refusals with the node's reason, unknown names, wrong types)."""
+        items = [(p.name, p.get_value()) for p in params]
+        parts, errors = self._submit("set", items)
+        return [_fg_parameter(core.join_name(node, n), t, v)
+                for node in sorted(parts) for n, t, v in parts[node]], errors
+
+    def call(self, srv_cls, name, payload: bytes) -> bytes:
+        req = deserialize_message(payload, srv_cls.Request) if payload else srv_cls.Request()
+        parts, errors = self._submit("call", (srv_cls, name, req))
+        if name not in parts or errors:
+            raise core.LiveError(errors[0] if errors else f"{name} did not answer")
+        return parts[name]
+
+    # ------------------------------------------------------------ the ROS side
+    def _drain(self):
+        for t in self._spent_timers:
+            self.node.destroy_timer(t)
+        self._spent_timers.clear()
+        while self.queue:
+            item = self.queue.popleft()
+            if callable(item):
+                item()
+                continue
+            try:
+                getattr(self, "_start_" + item.kind)(item)
+            except core.LiveError as exc:
+                item.finish("request", [], [str(exc)])
+            item.all_started()
 
     def nodes(self):
         out = []
@@ -135,118 +192,171 @@ class Gateway:
                 out.append(fq)
         return sorted(set(out))
 
-    def _get(self, node, names):
-        """[(type, value)] of ``names`` on ``node``."""
-        res = self._call(GetParameters, f"{node}/get_parameters",
-                         GetParameters.Request(names=list(names)))
-        if len(res.values) == len(names):
-            return [_ros_fields(v) for v in res.values]
-        # rclpy answers nothing at all when one name is undeclared or declared without a
-        # value (an empty list parameter): ask one by one, those are "not set"
-        out = []
-        for n in names:
-            one = self._call(GetParameters, f"{node}/get_parameters",
-                             GetParameters.Request(names=[n])).values
-            out.append(_ros_fields(one[0]) if one else (core.NOT_SET, None))
+    def _start_get(self, job):
+        if job.args:
+            for node, params in core.group_by_node(job.args).items():
+                self._part(job, node, self._read(node, params))
+        else:
+            for node in self.nodes():
+                self._part(job, node, self._read(node, None))
+
+    def _start_set(self, job):
+        by_node: dict[str, list] = {}
+        bad = []
+        for name, value in job.args:
+            try:
+                node, param = core.split_name(name)
+            except core.LiveError as exc:
+                bad.append(str(exc))
+                continue
+            by_node.setdefault(node, []).append((param, value))
+        if bad:
+            job.finish("request", [], bad)
+        for node, items in by_node.items():
+            self._part(job, node, self._set(node, items))
+
+    def _start_call(self, job):
+        srv_cls, name, req = job.args
+
+        def call():
+            res, = yield [self._request(srv_cls, name, req)]
+            if res is None:
+                raise core.LiveError(f"no service {name}")
+            return serialize_message(res), []
+        self._part(job, name, call())
+
+    def _part(self, job, key, gen):
+        """Run ``gen`` (a step of ``job``) to its end; its (value, errors) is ``key``'s part."""
+        job.start(key)
+
+        def done(value, errors):
+            job.finish(key, value, errors)
+
+        def step(responses):
+            try:
+                futures = gen.send(responses)
+            except StopIteration as stop:
+                done(*stop.value)
+                return
+            except core.LiveError as exc:
+                done([], [str(exc)])
+                return
+            except Exception as exc:  # noqa: BLE001 - a bug must not end the bridge: reported
+                self.node.get_logger().error(f"{key}: {type(exc).__name__}: {exc}")
+                done([], [f"{key}: internal error: {exc}"])
+                return
+            left = [len(futures)]
+
+            def arrived(_future):
+                left[0] -= 1
+                if left[0] == 0:
+                    step([f.result() if f.exception() is None else None for f in futures])
+            for f in futures:
+                f.add_done_callback(arrived)
+        step(None)
+
+    def _client(self, srv, name):
+        key = (srv, name)
+        if key not in self.clients:
+            self.clients[key] = self.node.create_client(srv, name)
+        return self.clients[key]
+
+    def _request(self, srv, name, request) -> Future:
+        """A future of the response of service ``name`` to ``request``: sent as soon as the
+        service is there (None when it is not within the deadline); no waiting here."""
+        cli = self._client(srv, name)
+        out = Future()
+
+        def send():
+            cli.call_async(request).add_done_callback(
+                lambda f: out.set_result(f.result() if f.exception() is None else None))
+        if cli.service_is_ready():
+            send()
+            return out
+        end = time.monotonic() + self.timeout_s
+
+        def poll():
+            ready = cli.service_is_ready()
+            if ready or time.monotonic() > end:
+                timer.cancel()
+                self._spent_timers.append(timer)
+                send() if ready else out.set_result(None)
+        timer = self.node.create_timer(0.02, poll, clock=self.steady)
         return out
 
-    def _types(self, node, names):
-        """The declared type of each of ``names`` (NOT_SET for an undeclared one): from the
-        descriptors, so a parameter declared without a value (an empty list) has its type."""
-        def ask(ns):
-            return self._call(DescribeParameters, f"{node}/describe_parameters",
-                              DescribeParameters.Request(names=list(ns))).descriptors
-        got = ask(names)
-        if len(got) == len(names):
-            return [d.type for d in got]
-        return [(one[0].type if one else core.NOT_SET) for one in (ask([n]) for n in names)]
+    def _names(self, node):
+        res, = yield [self._request(ListParameters, f"{node}/list_parameters",
+                                    ListParameters.Request(depth=0))]
+        if res is None:
+            raise core.LiveError(f"no service {node}/list_parameters")
+        return list(res.result.names)
 
-    def get(self, names):
-        """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
-        one-line errors of the names it could not read."""
-        errors = []
-        with self.lock:
-            if names:
-                wanted = core.group_by_node(names)
-            else:
-                wanted = {}
-                for node in self.nodes():
-                    try:
-                        res = self._call(ListParameters, f"{node}/list_parameters",
-                                         ListParameters.Request(depth=0))
-                        wanted[node] = sorted(res.result.names)
-                    except core.LiveError as exc:
-                        errors.append(str(exc))
-            out = []
-            for node, params in wanted.items():
-                try:
-                    vals = self._get(node, params)
-                except core.LiveError as exc:
-                    errors.append(str(exc))
-                    continue
-                for p, (t, v) in zip(params, vals):
-                    if t == core.NOT_SET and names:
-                        errors.append(f"unknown parameter {core.join_name(node, p)}")
-                    out.append(_fg_parameter(core.join_name(node, p), t, v))
-        return out, errors
+    def _read(self, node, names, declared=None):
+        """([(name, type, value)], errors) of ``names`` on ``node`` (every parameter when None;
+        an undeclared name is not set, with an error)."""
+        if declared is None:
+            declared = set((yield from self._names(node)))
+        if names is None:
+            names = sorted(declared)
+        known = [n for n in names if n in declared]
+        errors = [f"unknown parameter {core.join_name(node, n)}" for n in names
+                  if n not in declared]
+        rows = {n: (core.NOT_SET, None) for n in names}
+        if known:
+            types, descs = yield [
+                self._request(GetParameterTypes, f"{node}/get_parameter_types",
+                              GetParameterTypes.Request(names=known)),
+                self._request(DescribeParameters, f"{node}/describe_parameters",
+                              DescribeParameters.Request(names=known))]
+            if types is None or len(types.types) != len(known) or descs is None or \
+                    len(descs.descriptors) != len(known):
+                raise core.LiveError(f"{node} did not describe its parameters")
+            # NOT_SET here: declared with a type and no value (the node's empty lists)
+            unset = {n: d.type for n, t, d in zip(known, types.types, descs.descriptors)
+                     if t == core.NOT_SET}
+            valued = [n for n in known if n not in unset]
+            if valued:
+                res, = yield [self._request(GetParameters, f"{node}/get_parameters",
+                                            GetParameters.Request(names=valued))]
+                if res is None or len(res.values) != len(valued):
+                    raise core.LiveError(f"{node}/get_parameters answered no values")
+                rows.update((n, _ros_fields(v)) for n, v in zip(valued, res.values))
+            rows.update((n, core.unset_value(t)) for n, t in unset.items())
+        return [(n, *rows[n]) for n in names], errors
 
-    def set(self, params):
-        """Set the app's parameters on their nodes; returns the values they hold afterwards
-        and the errors (refusals with the node's reason, unknown names, wrong types)."""
-        errors = []
-        by_node: dict[str, list] = {}
-        for p in params:
+    def _set(self, node, items):
+        """Set ``items`` [(name, app value)] on ``node``: ([(name, type, value)] afterwards,
+        errors)."""
+        declared = set((yield from self._names(node)))
+        errors = [f"unknown parameter {core.join_name(node, n)}" for n, _ in items
+                  if n not in declared]
+        known = [(n, v) for n, v in items if n in declared]
+        if not known:
+            return [(n, core.NOT_SET, None) for n, _ in items], errors
+        descs, = yield [self._request(DescribeParameters, f"{node}/describe_parameters",
+                                      DescribeParameters.Request(names=[n for n, _ in known]))]
+        if descs is None or len(descs.descriptors) != len(known):
+            raise core.LiveError(f"{node} did not describe its parameters")
+        send = []
+        for (name, value), d in zip(known, descs.descriptors):
+            full = core.join_name(node, name)
             try:
-                node, name = core.split_name(p.name)
+                pv = ParameterValue(type=d.type)
+                setattr(pv, core.VALUE_FIELD.get(d.type, "string_value"),
+                        core.to_ros(full, value, d.type))
+                send.append(RosParameter(name=name, value=pv))
             except core.LiveError as exc:
                 errors.append(str(exc))
-                continue
-            by_node.setdefault(node, []).append((name, p.get_value()))
-        out = []
-        with self.lock:
-            for node, items in by_node.items():
-                names = [n for n, _ in items]
-                try:
-                    types = self._types(node, names)
-                except core.LiveError as exc:
-                    errors.append(str(exc))
-                    continue
-                send = []
-                for (name, value), t in zip(items, types):
-                    full = core.join_name(node, name)
-                    try:
-                        pv = ParameterValue(type=t)
-                        setattr(pv, core.VALUE_FIELD.get(t, "string_value"),
-                                core.to_ros(full, value, t))
-                        send.append(RosParameter(name=name, value=pv))
-                    except core.LiveError as exc:
-                        errors.append(str(exc))
-                if send:
-                    try:
-                        res = self._call(SetParameters, f"{node}/set_parameters",
-                                         SetParameters.Request(parameters=send))
-                        for p, r in zip(send, res.results):
-                            if not r.successful:
-                                errors.append(f"{core.join_name(node, p.name)} refused: "
-                                              f"{r.reason}")
-                    except core.LiveError as exc:
-                        errors.append(str(exc))
-                try:
-                    for name, (t, v) in zip(names, self._get(node, names)):
-                        out.append(_fg_parameter(core.join_name(node, name), t, v))
-                except core.LiveError as exc:
-                    errors.append(str(exc))
-        return out, errors
-
-    def call(self, srv_cls, name, payload: bytes) -> bytes:
-        req = deserialize_message(payload, srv_cls.Request) if payload else srv_cls.Request()
-        with self.lock:
-            res = self._call(srv_cls, name, req)
-        return serialize_message(res)
-
-    def close(self):
-        self.ex.remove_node(self.node)
-        self.node.destroy_node()
+        if send:
+            res, = yield [self._request(SetParameters, f"{node}/set_parameters",
+                                        SetParameters.Request(parameters=send))]
+            if res is None:
+                raise core.LiveError(f"no service {node}/set_parameters")
+            for p, r in zip(send, res.results):
+                if not r.successful:
+                    errors.append(f"{core.join_name(node, p.name)} refused: {r.reason}")
+        rows, _unknown = yield from self._read(node, [n for n, _ in items], declared)
+        return rows, errors
 
 
 class _Listener:
@@ -270,18 +380,12 @@ class _Listener:
     def on_message_data(self, client, client_channel_id, data):
         return None
 
+    # the SDK's thread waits here for the ROS side (Gateway); it calls no SDK method itself
     def on_get_parameters(self, client, param_names, request_id=None):
-        try:
-            out, errors = self.bridge.gateway.get(param_names)
-        except core.LiveError as exc:
-            out, errors = [], [str(exc)]
-        self.bridge.report(errors)
-        return out
+        return self.bridge.gateway.get(param_names)[0]
 
     def on_set_parameters(self, client, parameters, request_id=None):
-        out, errors = self.bridge.gateway.set(parameters)
-        self.bridge.report(errors)
-        return out
+        return self.bridge.gateway.set(parameters)[0]
 
     def on_parameters_subscribe(self, param_names):
         with self.bridge.lock:
@@ -319,8 +423,9 @@ class LiveBridge(Node):
         self.scene_topics = {f"{self.ns}/{v}": k for k, v in core.SCENE_INPUTS.items()}
         self.trail = core.Trail()
         self.outline = core.outline_body(SHIP_L, SHIP_B)
-        self.gateway = Gateway([self.get_fully_qualified_name(),
-                                self.readers.get_fully_qualified_name()])
+        self.gateway = Gateway(self, [self.get_fully_qualified_name(),
+                                      self.readers.get_fully_qualified_name()],
+                               config.request_timeout_s, self.report)
         self.ctx = foxglove.Context()
         self.server = foxglove.start_server(
             name="csad-dp", host=host, port=port, context=self.ctx,
@@ -417,12 +522,8 @@ class LiveBridge(Node):
             self.server.add_services(new)
 
     def _service_handler(self, srv_cls, name):
-        def handle(request):
-            try:
-                return self.gateway.call(srv_cls, name, request.payload)
-            except core.LiveError as exc:
-                self.report([str(exc)])
-                raise
+        def handle(request):                   # on the SDK's thread: the error is reported
+            return self.gateway.call(srv_cls, name, request.payload)
         return handle
 
     def _wanted(self):
@@ -548,7 +649,6 @@ class LiveBridge(Node):
 
     def close(self):
         self.server.stop()
-        self.gateway.close()
         for topic in list(self.subs):
             self._unsubscribe(topic)
         self.readers.destroy_node()

@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import math
 import struct
+import threading
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -86,6 +87,10 @@ class LiveConfig:
                                       "looked up (s of wall time)", lo=0.05, hi=30.0)
     nice: int = param(10, "niceness added to the bridge's process (os.nice): on a loaded "
                       "machine the graph's nodes get the CPU first", lo=0, hi=19)
+    request_timeout_s: float = param(5.0, "how long an app's parameter read or set, or service "
+                                     "call, waits for the nodes (s of wall time); a node that "
+                                     "has not answered by then is reported and the others' "
+                                     "values are sent", lo=0.1, hi=60.0)
 
 
 def live_config(values: dict | None = None) -> LiveConfig:
@@ -229,6 +234,19 @@ def to_ros(name: str, value, type_code: int):
     raise bad()
 
 
+#: The value shown for a parameter declared with an array type and no value (ROS 2 has no
+#: type for an empty list, so a node declares the type without a value): an empty array.
+EMPTY = {BYTE_ARRAY: b"", BOOL_ARRAY: [], INTEGER_ARRAY: [], DOUBLE_ARRAY: [], STRING_ARRAY: []}
+
+
+def unset_value(declared_type: int) -> tuple:
+    """(type, value) of a parameter declared with ``declared_type`` and no value: an empty
+    array of that type, or (NOT_SET, None) for a scalar type (not set)."""
+    if declared_type in EMPTY:
+        return declared_type, type(EMPTY[declared_type])()
+    return NOT_SET, None
+
+
 def group_by_node(names) -> dict[str, list[str]]:
     """{node: [parameter, ...]} in the order given; bad names raise LiveError."""
     out: dict[str, list[str]] = {}
@@ -236,6 +254,57 @@ def group_by_node(names) -> dict[str, list[str]]:
         node, param = split_name(n)
         out.setdefault(node, []).append(param)
     return out
+
+
+# ------------------------------------------------------------------------- app requests
+class Job:
+    """One request of the app (a parameter read or set, a service call), done on the ROS side:
+    the SDK's thread that asked waits for it (a threading wait, never a ROS spin or service
+    wait), with a deadline. ``parts`` holds each node's answer as it arrives (None: pending),
+    so a node that does not answer in time costs only its own values."""
+
+    def __init__(self, kind: str, args):
+        self.kind, self.args = kind, args
+        self.lock = threading.Lock()
+        self.done = threading.Event()
+        self.parts: dict = {}            # node (or service) -> its result, None while pending
+        self.errors: list[str] = []
+        self.abandoned = False           # the deadline passed: late answers are dropped
+        self.starting = True             # parts may still be added (the ROS side starts them)
+
+    def start(self, key):
+        with self.lock:
+            self.parts[key] = None
+
+    def finish(self, key, value, errors=()):
+        with self.lock:
+            if self.abandoned:
+                return
+            self.parts[key] = value
+            self.errors.extend(errors)
+            if not self.starting and all(v is not None for v in self.parts.values()):
+                self.done.set()
+
+    def all_started(self):
+        """Every part of the job is started: done when they all are."""
+        with self.lock:
+            self.starting = False
+            if all(v is not None for v in self.parts.values()):
+                self.done.set()
+
+    def wait(self, timeout_s: float):
+        """(parts, errors) once done, or at the deadline with the parts that arrived and one
+        error per part that did not."""
+        finished = self.done.wait(timeout_s)
+        with self.lock:
+            self.abandoned = True
+            parts, errors = dict(self.parts), list(self.errors)
+        if not finished:
+            errors += [f"{k} did not answer within {timeout_s:g} s" for k, v in parts.items()
+                       if v is None]
+            if self.starting:
+                errors.append(f"the bridge did not start the request within {timeout_s:g} s")
+        return {k: v for k, v in parts.items() if v is not None}, errors
 
 
 # ------------------------------------------------------------------------- messages
