@@ -1,9 +1,14 @@
 """Real-time factor of the full lockstep DDS run (scripts/run_4corner.sh, every node a process
 started by `ros2 run`) and where its time goes: the CPU time of each node per simulated step,
+the publications and deliveries per step (counted from the run's bag: messages per topic per
+step, times the subscriptions of each topic seen on the graph by a probe during the run),
 against the cost of the message work a step needs, measured here in-process.
 
 Run: python benchmarks/bench_lockstep.py [--size 4.0] [--controller l1] [--handling mrs]
-(--size 0.5 shrinks the square for a quick look.)
+     [--until-s S] [--no-micro] [--set NODE.PARAM=VALUE ...]
+(--size 0.5 shrinks the square for a quick look; --until-s 60 ends the run after 60 s
+simulated, for a short measurement under load; --set plant.node.clock_period_s=0.0 runs a
+profile variant, e.g. /clock at every step, the former graph, for a before/after.)
 """
 import argparse
 import json
@@ -21,6 +26,35 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 HZ = os.sysconf("SC_CLK_TCK")
+
+#: Lists the subscriptions and publishers of every topic of the graph (the run's domain) once
+#: the plant has started stepping, as JSON on one line, and exits.
+PROBE = """
+import json, sys, time, rclpy
+rclpy.init()
+n = rclpy.create_node('bench_probe')
+t_end = time.monotonic() + float(sys.argv[1])
+def snap():
+    out = {}
+    for topic, _types in n.get_topic_names_and_types():
+        out[topic] = {
+            'subs': sorted(i.node_name for i in n.get_subscriptions_info_by_topic(topic)
+                           if i.node_name != 'bench_probe'),
+            'pubs': sorted(i.node_name for i in n.get_publishers_info_by_topic(topic)
+                           if i.node_name != 'bench_probe')}
+    return out
+last, same_since = None, time.monotonic()
+while time.monotonic() < t_end:
+    rclpy.spin_once(n, timeout_sec=0.5)
+    cur = snap()
+    if cur != last:
+        last, same_since = cur, time.monotonic()
+    elif time.monotonic() - same_since > 3.0 and '/clock' in cur:
+        break
+print(json.dumps(last or {}), flush=True)
+n.destroy_node()
+rclpy.try_shutdown()
+"""
 
 #: a subscriber process of bench_x (publish_cost)
 SUB = """
@@ -70,8 +104,26 @@ def steady_rtf(plant_log: str) -> float:
     return (pts[-1][1] - pts[0][1]) / (pts[-1][0] - pts[0][0])
 
 
+def probe_env(domain: str) -> dict:
+    """The environment of a process on the run's domain, discovery as run_4corner.sh sets it."""
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST":
+        xml = str(ROOT / "config/fastdds/loopback.xml")
+        env.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", xml)
+        env.setdefault("FASTDDS_DEFAULT_PROFILES_FILE", xml)
+    return env
+
+
+def bag_counts(bag: Path) -> dict:
+    """{topic: messages} from a bag's metadata.yaml (the recorder rewrites it as it goes)."""
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    return {t["topic_metadata"]["name"]: int(t["message_count"])
+            for t in info["topics_with_message_count"]}
+
+
 def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=None,
-                sample_cpu=True, until_sim_s=None) -> dict:
+                sample_cpu=True, until_sim_s=None, probe=False, sets=()) -> dict:
     """One scripts/run_4corner.sh run (lab2, every node a process, lockstep, the recorder too)
     on a square of ``size_m`` (the profile's when None). ``on_line(line)`` sees each line the
     script prints as it prints it (bench_live starts its bridge at the domain line). Returns
@@ -84,11 +136,23 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
     ``progress`` (the plant's last progress line), ``completed``. With ``until_sim_s`` the run
     is ended (SIGTERM: the script stops its nodes) once the plant's progress reaches that
     simulated time: a window of the run, for a benchmark that must stay short; there is then
-    no summary (``t_end_s`` is the last progress line's time)."""
+    no summary (``t_end_s`` is the last progress line's time). ``step_node_us``: per node, its
+    CPU per step over the same window. With ``probe`` a probe process on the run's domain
+    lists every topic's subscriptions and publishers once the graph stands (``graph``:
+    {topic: {'subs': [node, ...], 'pubs': [...]}}); ``bag_counts``: the bag's messages per
+    topic. ``sets``: ``("node.param=value", ...)`` written into the profile (e.g.
+    ``plant.node.clock_period_s=0.0``)."""
     tmp = Path(tempfile.mkdtemp())
     prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
     if size_m is not None:
         prof["/**/guidance"]["ros__parameters"]["size_m"] = size_m
+    for item in sets:
+        key, value = item.split("=", 1)
+        node, *path = key.split(".")
+        d = prof.setdefault(f"/**/{node}", {}).setdefault("ros__parameters", {})
+        for part in path[:-1]:
+            d = d.setdefault(part, {})
+        d[path[-1]] = yaml.safe_load(value)
     pfile = tmp / "profile.yaml"
     pfile.write_text(yaml.safe_dump(prof))
     out = tmp / "run"
@@ -98,12 +162,28 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
                              "--handling", handling, "--no-plots"], stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, text=True, env=env)
     lines = []
+    probe_out = {}
+
+    def run_probe(domain):
+        try:
+            r = subprocess.run([sys.executable, "-c", PROBE, "120"], capture_output=True,
+                               text=True, env=probe_env(domain), timeout=180)
+            probe_out["graph"] = json.loads(r.stdout.strip().splitlines()[-1])
+        except (subprocess.TimeoutExpired, IndexError, ValueError) as exc:
+            probe_out["error"] = repr(exc)
+    probe_thread = None
 
     def read():
+        nonlocal probe_thread
         for line in proc.stdout:
             lines.append(line)
             if on_line is not None:
                 on_line(line)
+            m = re.search(r", domain (\d+)$", line.strip())
+            if probe and m and probe_thread is None:
+                probe_thread = threading.Thread(target=run_probe, args=(m.group(1),),
+                                                daemon=True)
+                probe_thread.start()
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     last = {}
@@ -118,6 +198,7 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
             return 0
         return pts[-1] if pts else 0
     first = None                # (simulated s, graph CPU s) at the first progress line
+    first_nodes = {}            # per node CPU s at the first progress line
     now_s = 0
     while proc.poll() is None:
         if sample_cpu and not ended and not (out / "summary.json").exists():
@@ -127,11 +208,14 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
                 now_s = progress_s()
                 if first is None and now_s > 0:
                     first = (now_s, sum(cpu.values()))
+                    first_nodes = dict(cpu)
         if until_sim_s is not None and not ended and progress_s() >= until_sim_s:
             proc.terminate()
             ended = True
         time.sleep(0.2)
     reader.join(timeout=30)
+    if probe_thread is not None:
+        probe_thread.join(timeout=200)
     wall = time.monotonic() - t0
     if proc.returncode != 0 and not ended:
         raise SystemExit(f"run_4corner failed ({proc.returncode}):\n" + "".join(lines[-30:]))
@@ -141,10 +225,21 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
     t_end = json.loads((out / "summary.json").read_text())["t_end_s"] if not ended \
         else float(progress_s())
     step_us = float("nan")
+    step_node_us = {}
     if first is not None and now_s > first[0]:
-        step_us = (sum(last.values()) - first[1]) / ((now_s - first[0]) * 100) * 1e6
+        steps_w = (now_s - first[0]) * 100
+        step_us = (sum(last.values()) - first[1]) / steps_w * 1e6
+        step_node_us = {k: (v - first_nodes.get(k, 0.0)) / steps_w * 1e6
+                        for k, v in last.items()}
+    try:
+        counts = bag_counts(out / "bag")
+    except (OSError, KeyError, TypeError, yaml.YAMLError):
+        counts = {}
     return {"rtf": rtf[-1] if rtf else float("nan"), "steady_rtf": steady_rtf(plant_log),
-            "step_cpu_us": step_us,
+            "step_cpu_us": step_us, "step_node_us": step_node_us,
+            "window_s": (now_s - first[0]) if first is not None else float("nan"),
+            "graph": probe_out.get("graph"), "probe_error": probe_out.get("error"),
+            "bag_counts": counts,
             "t_end_s": t_end,
             "steps": int(round(t_end * 100)), "wall_s": wall,
             "run_wall_s": t_end / rtf[-1] if rtf else float("nan"), "node_cpu_s": last,
@@ -157,21 +252,75 @@ def main():
     ap.add_argument("--size", type=float, default=None, help="square side (m); profile default")
     ap.add_argument("--controller", default="l1")
     ap.add_argument("--handling", default="mrs")
+    ap.add_argument("--until-s", type=float, default=None,
+                    help="end the run once the plant's progress reaches this simulated time "
+                         "(s; default: the whole 4-corner test)")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="a profile parameter for this run, e.g. plant.node.clock_period_s=0.0")
+    ap.add_argument("--no-micro", action="store_true",
+                    help="only the run (no in-process message work and publish cost)")
     args = ap.parse_args()
-    r = run_4corner(args.size, args.controller, args.handling)
+    load0 = os.getloadavg()
+    r = run_4corner(args.size, args.controller, args.handling, until_sim_s=args.until_s,
+                    probe=True, sets=args.set)
+    load1 = os.getloadavg()
     t_sim, steps, last = r["t_end_s"], r["steps"], r["node_cpu_s"]
-    print(f"lockstep run: {t_sim:.1f} s simulated, {steps} steps; plant's last progress line: "
+    print(f"lockstep run{' (' + ', '.join(args.set) + ')' if args.set else ''}: {t_sim:.1f} s "
+          f"simulated, {steps} steps; plant's last progress line: "
           f"{r['progress']} ({r['steady_rtf']:.2f}x after the first 10 s); whole command "
           f"{r['wall_s']:.0f} s "
-          f"wall (setup, start-up, evaluation and shutdown included)")
+          f"wall (setup, start-up, evaluation and shutdown included); load average "
+          f"{load0[0]:.2f} before, {load1[0]:.2f} after")
     total = sum(last.values())
-    print(f"\nCPU per simulated step (sampled just before completion), {total:.1f} s in all:")
+    print(f"\nCPU per simulated step (sampled just before completion), {total:.1f} s in all; "
+          f"'steady': from the first progress line on ({r['window_s']:.0f} s simulated, "
+          f"start-up left out):")
     for name, sec in sorted(last.items(), key=lambda kv: -kv[1]):
-        print(f"  {name:12s} {sec:7.1f} s  {sec / steps * 1e6:7.0f} us/step")
-    print(f"  {'total':12s} {total:7.1f} s  {total / steps * 1e6:7.0f} us/step "
+        print(f"  {name:12s} {sec:7.1f} s  {sec / steps * 1e6:7.0f} us/step   steady "
+              f"{r['step_node_us'].get(name, float('nan')):7.0f} us/step")
+    print(f"  {'total':12s} {total:7.1f} s  {total / steps * 1e6:7.0f} us/step   steady "
+          f"{r['step_cpu_us']:7.0f} us/step "
           f"(2 cores: at best {2.0 / (total / steps) / 100:.1f}x real time on CPU alone)")
-    message_work()
-    publish_cost()
+    message_breakdown(r, steps)
+    if r["completed"]:
+        tot = json.loads((r["out"] / "summary.json").read_text())["metrics"]["total"]
+        print("\nthe run's numbers (summary.json): " + ", ".join(
+            f"{k.upper() if k != 'energy' else k} {tot[k]:.4f}" for k in
+            ("iae", "iaew", "iadc", "energy") if isinstance(tot.get(k), (int, float))))
+    if not args.no_micro:
+        message_work()
+        publish_cost()
+
+
+def message_breakdown(r, steps):
+    """Publications and deliveries per step: the bag's messages per topic per step, times the
+    topic's subscriptions (the probe's view of the graph: each subscription is a delivery, the
+    recorder's and rclpy's own /clock subscription included)."""
+    counts, graph = r["bag_counts"], r["graph"]
+    if not counts:
+        print("\nno bag counts (no metadata.yaml in the run's bag)")
+        return
+    if not graph:
+        print(f"\nno graph from the probe ({r.get('probe_error')}): messages per step only")
+        graph = {}
+    print("\nmessages per simulated step, from the bag (topics the recorder skips, e.g. "
+          "/recorder/progress, /rosout, /parameter_events, are not in it):")
+    print(f"  {'topic':34s} {'msgs/step':>9s} {'subs':>4s} {'deliv/step':>10s}  subscribers")
+    pubs = deliveries = 0.0
+    per_node: dict = {}
+    for topic, n in sorted(counts.items(), key=lambda kv: -kv[1]):
+        per = n / steps
+        subs = graph.get(topic, {}).get("subs", [])
+        d = per * len(subs)
+        pubs += per
+        deliveries += d
+        for s in subs:
+            per_node[s] = per_node.get(s, 0.0) + per
+        print(f"  {topic:34s} {per:9.3f} {len(subs):4d} {d:10.3f}  {', '.join(subs)}")
+    print(f"  {'total':34s} {pubs:9.3f} {'':4s} {deliveries:10.3f}")
+    if per_node:
+        print("  deliveries per step by receiving node: " + ", ".join(
+            f"{k} {v:.2f}" for k, v in sorted(per_node.items(), key=lambda kv: -kv[1])))
 
 
 def message_work():
@@ -236,9 +385,8 @@ def publish_cost():
             sp.wait()
         node.destroy_node()
     rclpy.try_shutdown()
-    print("\nper step the graph makes about 8 publications and 22 deliveries (the /clock to six "
-          "nodes, every data topic to the recorder and the metrics); the CPU per step above is "
-          "mostly that DDS work in Python processes, not the cores (tens of us).")
+    print("\nthe CPU per step above is mostly the DDS work of the publications and deliveries "
+          "counted above, in Python processes, not the cores (tens of us).")
 
 
 if __name__ == "__main__":

@@ -247,6 +247,65 @@ def test_one_second_of_samples(rate_hz, want):
     assert ls.samples_in(S, dt_ns) == want
 
 
+# ---------------------------------------------------------------------- /clock
+def _clocks(n, dt_ns, period_ns, last=None):
+    """The samples that publish /clock over n samples (the node's loop; ``last``: the index of
+    the last sample of node.run_time_s)."""
+    out, clock = [], None
+    for k in range(n):
+        t = k * dt_ns
+        if ls.clock_due(t, clock, period_ns, dt_ns, last_sample=(k == last)):
+            out.append(t)
+            clock = t
+    return out
+
+
+@pytest.mark.parametrize("dt_ns,period_ns", [(10 * MS, 100 * MS), (30 * MS, 100 * MS),
+                                             (7 * MS, 50 * MS), (10 * MS, 1000 * MS)])
+def test_the_clock_is_published_at_zero_and_the_first_sample_of_each_period(dt_ns, period_ns):
+    ts = [k * dt_ns for k in range(3000)]
+    got = _clocks(3000, dt_ns, period_ns)
+    # independently: t = 0, then the first sample at or after each multiple of the period
+    want, m = [0], 1
+    for t in ts[1:]:
+        if t >= m * period_ns:
+            want.append(t)
+            m = t // period_ns + 1
+    assert got == want
+    # never backwards, never ahead of the samples (each a sample time), never more than a
+    # period (plus a step) behind the newest sample
+    assert got == sorted(set(got)) and set(got) <= set(ts)
+    assert all(b - a < period_ns + dt_ns for a, b in zip(got, got[1:]))
+
+
+def test_at_the_default_ten_hz_a_hundred_hz_run_publishes_every_tenth_sample():
+    assert _clocks(31, 10 * MS, 100 * MS) == [0, 100 * MS, 200 * MS, 300 * MS]
+
+
+@pytest.mark.parametrize("period_ns", [0, 5 * MS, 10 * MS])
+def test_a_period_not_above_the_step_publishes_every_sample(period_ns):
+    assert _clocks(50, 10 * MS, period_ns) == [k * 10 * MS for k in range(50)]
+
+
+def test_the_last_sample_of_the_run_publishes_the_clock():
+    assert _clocks(26, 10 * MS, 100 * MS, last=25) == [0, 100 * MS, 200 * MS, 250 * MS]
+    # the last sample on a multiple: once
+    assert _clocks(21, 10 * MS, 100 * MS, last=20) == [0, 100 * MS, 200 * MS]
+
+
+def test_the_clock_never_goes_backwards_nor_repeats_a_sample():
+    assert not ls.clock_due(5 * MS, 10 * MS, 0, 10 * MS)
+    assert not ls.clock_due(10 * MS, 10 * MS, 0, 10 * MS, last_sample=True)
+    # a reset forgets the newest clock (the node passes None): t = 0 publishes again
+    assert ls.clock_due(0, None, 100 * MS, 10 * MS)
+
+
+def test_the_recorder_window_is_at_least_the_clock_period():
+    assert ls.recorder_window_ns(2 * S, 100 * MS) == 2 * S
+    assert ls.recorder_window_ns(50 * MS, 100 * MS) == 100 * MS
+    assert ls.recorder_window_ns(0, 100 * MS) == 0                 # 0: never wait, still
+
+
 # ---------------------------------------------------------------------- the parameters
 def test_the_protocol_timings_default_to_the_former_constants():
     """Pins the defaults to what the node did before they were parameters (10 s recorder
@@ -255,12 +314,14 @@ def test_the_protocol_timings_default_to_the_former_constants():
     assert (c.recorder_wait_max_s, c.start_settle_s, c.progress_period_s,
             c.realtime_warmup_s) == (10.0, 0.3, 10.0, 1.0)
     assert (c.lockstep_timeout_s, c.startup_timeout_s, c.max_recorder_lag_s) == (2.0, 30.0, 2.0)
+    assert c.clock_period_s == 0.1                     # issue 15: /clock at 10 Hz simulated
 
 
 @pytest.mark.parametrize("name,value", [("start_settle_s", -0.1), ("recorder_wait_max_s", -1.0),
                                         ("progress_period_s", -1.0),
                                         ("realtime_warmup_s", 1e9),
-                                        ("lockstep_timeout_s", 0.0)])
+                                        ("lockstep_timeout_s", 0.0),
+                                        ("clock_period_s", -0.01), ("clock_period_s", 0.3)])
 def test_out_of_range_timings_are_refused_with_the_name(name, value):
     with pytest.raises(ConfigError, match=name):
         build(PlantNodeConfig, {name: value})

@@ -174,3 +174,35 @@ def test_the_barrier_is_public_and_its_timings_are_node_parameters(ros):
         assert plant.get_parameter("node.mode").value == "lockstep"
     finally:
         plant.destroy_node()
+
+
+@pytest.mark.parametrize("period_s,want_ms", [
+    (0.1, [0, 100, 200, 250]),                   # the default: 10 Hz and the last sample
+    (0.0, list(range(0, 260, 10)))])             # at most the step: every sample
+def test_lockstep_publishes_the_clock_every_clock_period_and_at_the_last_sample(
+        ros, period_s, want_ms):
+    """Issue 15: /clock at t = 0, at the first sample of each node.clock_period_s and at the
+    last sample of node.run_time_s; every sample is still published and answered."""
+    from rosgraph_msgs.msg import Clock
+    from csad_common.qos import CLOCK
+    plant, nodes, ex, seen, _pub = _graph([Parameter("node.lockstep_timeout_s", value=5.0),
+                                           Parameter("node.run_time_s", value=0.25),
+                                           Parameter("node.clock_period_s", value=period_s)])
+    clocks = []
+    mon = rclpy.create_node("clock_monitor")
+    mon.create_subscription(Clock, "/clock", lambda m: clocks.append(stamp_to_ns(m.clock)),
+                            CLOCK)
+    ex.add_node(mon)
+    assert spin_until(ex, lambda: plant.pub_clock.get_subscription_count() > 0)
+    try:
+        assert plant.run(ex) == 0                           # stops after t = 0.25 s
+        want = [ms * 1_000_000 for ms in want_ms]
+        assert spin_until(ex, lambda: len(clocks) >= len(want), timeout_s=5.0)
+        spin_until(ex, lambda: False, timeout_s=0.3)         # nothing more comes
+        assert clocks == want
+        assert [stamp_to_ns(m.header.stamp) for m in seen] == [k * 10_000_000
+                                                              for k in range(26)]
+        assert plant.counts["answers"] == 26 and plant.counts["timeouts"] == 0
+    finally:
+        for n in (*nodes, mon):
+            n.destroy_node()

@@ -4,8 +4,13 @@ Subscribes each topic it discovers (whatever its type: raw CDR, the type found b
 of the graph, no per-type code) and streams it into a rosbag2 bag with MCAP storage
 (csad_common.bag). Every 0.25 s it finishes a chunk and rewrites metadata.yaml, so SIGKILL loses
 at most that much; SIGINT and SIGTERM close the bag cleanly with its summary and index.
-Messages are logged at the receive time of the recorder's clock (simulated time under
-``use_sim_time``), with the publish time kept from the message header where there is one.
+Log time (csad_metrics.logtime, docs/LOCKSTEP.md "The bag's time axis"): in real time the
+receive time on the recorder's (wall) clock, as always. In lockstep (``use_sim_time``) the plant
+publishes ``/clock`` only every ``node.clock_period_s``; a message whose first field is a
+header stamp in ``[newest /clock, newest /clock + --stamp-window-s]`` is logged at its stamp,
+any other at the newest ``/clock``, and per topic the log time never goes backwards. The MCAP
+publish time is the log time. ``/recorder/progress`` is the newest log time written (the plant's
+back-pressure, csad_plant ``node.max_recorder_lag_s``).
 """
 from __future__ import annotations
 
@@ -25,16 +30,23 @@ from std_msgs.msg import String
 from csad_common.bag import BagError, BagWriter, qos_dict
 from csad_common.cli import split_ros_args
 from csad_common.msgtypes import message_class
+from csad_common.msgs import ns_to_stamp
 from csad_common.qos import LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
 from csad_common.spin import make_executor, watch_parent
+from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
+
+from .logtime import LogClock, cdr_stamp_ns, stamped_type
 
 SKIP = RECORDER_SKIP
+#: On a recorded /clock, /recorder/progress is published when it advanced this much simulated
+#: time since the last publication (besides the 50 ms wall-clock timer).
+PROGRESS_EVERY_NS = 500_000_000
 
 
 class Recorder(Node):
     def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
-                 **kwargs):
+                 stamp_window_s=DEFAULT_MAX_FUTURE_S, **kwargs):
         super().__init__("recorder", **kwargs)
         self.bag = BagWriter(out_dir, split_s=split_s)
         self.only = set(topics) if topics else None
@@ -42,11 +54,16 @@ class Recorder(Node):
         self.failed = {}
         self.received = 0
         self.fatal: str | None = None        # the bag could not be written (disk full): stop
-        # progress for the lockstep plant: the newest /clock recorded, so that a plant can wait
-        # for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
+        # the time axis (logtime.LogClock): on simulated time the newest /clock and the stamps;
+        # in real time the receive time, as always
+        self.sim = bool(self.get_parameter("use_sim_time").value)
+        self.log_clock = LogClock(s_to_ns(stamp_window_s))
+        self.stamped: dict[str, bool] = {}          # topic -> its messages start with a stamp
+        # progress for the lockstep plant: the newest log time written, so that a plant can
+        # wait for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
         from rosgraph_msgs.msg import Clock
         self._clock_cls = Clock
-        self.last_clock = None
+        self._progress_sent_ns: int | None = None
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
         self.pub_topics = self.create_publisher(String, RECORDER_TOPICS, LATCHED)
@@ -104,6 +121,8 @@ class Recorder(Node):
                 self._announce_topics()
                 self.get_logger().warning(f"cannot record {topic!r:.120}: {exc}")
                 continue
+            fields = cls.get_fields_and_field_types()
+            self.stamped[topic] = stamped_type(next(iter(fields.values()), ""))
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_msg(t, data), qos, raw=True)
 
@@ -116,21 +135,31 @@ class Recorder(Node):
         if self.fatal:
             return
         now = self.get_clock().now().nanoseconds
+        lc = self.log_clock
+        stamp = cdr_stamp_ns(data) if self.stamped.get(topic) else None
+        if self.sim:
+            if topic == "/clock":
+                if stamp is not None:
+                    lc.on_clock(stamp)
+            elif "/clock" not in self.subs:
+                lc.on_clock(now)                    # no /clock recorded: the node's own
+        t_log = lc.log_time(topic, stamp, now)
         try:
-            self.bag.write(topic, now, data)
+            self.bag.write(topic, t_log, data)
         except BagError as exc:
             self.fatal = self.fatal or str(exc)
             return
         self.received += 1
-        if topic == "/clock":
-            self.last_clock = data
-            if self.received % 50 == 0:
-                self._progress()
+        if topic == "/clock" and lc.progress_ns is not None and (
+                self._progress_sent_ns is None
+                or abs(lc.progress_ns - self._progress_sent_ns) >= PROGRESS_EVERY_NS):
+            self._progress()
 
     def _progress(self):
-        if self.last_clock is not None:
-            from rclpy.serialization import deserialize_message
-            self.pub_progress.publish(deserialize_message(self.last_clock, self._clock_cls))
+        t = self.log_clock.progress_ns
+        if t is not None:
+            self._progress_sent_ns = t
+            self.pub_progress.publish(self._clock_cls(clock=ns_to_stamp(t)))
 
     def close(self):
         if self.fatal:
@@ -152,10 +181,16 @@ def main(argv=None):
     ap.add_argument("-o", "--output", default=None,
                     help="bag directory (default: bags/run_<date>)")
     ap.add_argument("--topics", nargs="*", default=None, help="only these topics")
+    ap.add_argument("--stamp-window-s", type=float, default=DEFAULT_MAX_FUTURE_S,
+                    help="on simulated time, a message stamped at most this far ahead of the "
+                         "newest /clock is logged at its stamp (s; 0 = every message at the "
+                         "newest /clock; default: the graph's stamp tolerance)")
     ap.add_argument("--split-s", type=float, default=600.0,
                     help="start a new file of the bag after this much log time (s; 0 = never): "
                          "the recorder's memory holds one file's index, not the whole run's")
     args = ap.parse_args(user)
+    if not 0.0 <= args.stamp_window_s <= 60.0:
+        ap.error(f"--stamp-window-s {args.stamp_window_s}: expected 0..60 s")
     out = Path(args.output or f"bags/run_{datetime.now():%Y%m%d_%H%M%S}")
     rclpy.init(args=[argv[0]] + ros_args)
     stop = {"flag": False}
@@ -170,7 +205,8 @@ def main(argv=None):
     node = None
     ex = None
     try:
-        node = Recorder(out, topics=args.topics, split_s=args.split_s or None)
+        node = Recorder(out, topics=args.topics, split_s=args.split_s or None,
+                        stamp_window_s=args.stamp_window_s)
         ex = make_executor()
         ex.add_node(node)
         while not stop["flag"] and rclpy.ok() and node.fatal is None:

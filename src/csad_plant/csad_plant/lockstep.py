@@ -16,6 +16,8 @@ Three machines and two small rules:
   window behind, give up after a wall-time limit).
 - :func:`timeout_logged` (which timeouts are logged) and :func:`progress_due` (the periodic
   progress line).
+- :func:`clock_due`: which samples publish ``/clock`` (``node.clock_period_s``), and
+  :func:`recorder_window_ns`: the back-pressure window such a clock allows.
 """
 from __future__ import annotations
 
@@ -232,11 +234,38 @@ def progress_due(t_ns: int, period_ns: int, dt_ns: int) -> bool:
     return bool(period_ns) and t_ns > 0 and t_ns % period_ns < dt_ns
 
 
+def clock_due(t_ns: int, last_clock_ns: int | None, period_ns: int, dt_ns: int,
+              last_sample: bool = False) -> bool:
+    """Whether sample ``t_ns`` publishes ``/clock`` (``node.clock_period_s``, docs/LOCKSTEP.md).
+
+    ``last_clock_ns``: the newest ``/clock`` published since the start or the last reset (None:
+    none yet, so this sample, t = 0, publishes). With ``period_ns <= dt_ns`` every sample
+    publishes; else the first sample at or after each multiple of ``period_ns`` does, and the
+    last sample of the run (``last_sample``: ``node.run_time_s`` ends after it). The clock is
+    always a sample time: never ahead of the samples published, never backwards (a sample not
+    after ``last_clock_ns`` never publishes; a reset passes None)."""
+    if last_clock_ns is None:
+        return True
+    if t_ns <= last_clock_ns:
+        return False
+    if period_ns <= dt_ns or last_sample:
+        return True
+    return t_ns // period_ns > last_clock_ns // period_ns
+
+
+def recorder_window_ns(window_ns: int, clock_period_ns: int) -> int:
+    """The recorder window the plant applies: ``node.max_recorder_lag_s``, at least the clock
+    period (a recorder's progress can be as old as the newest ``/clock``: a narrower window
+    would wait at every sample between two clocks until ``recorder_wait_max_s``); 0 stays 0
+    (never wait)."""
+    return max(int(window_ns), int(clock_period_ns)) if window_ns else 0
+
+
 def samples_in(duration_ns: int, dt_ns: int) -> int:
     """The number of samples of period dt_ns in duration_ns (rounded): 1 s at 100 Hz is 100."""
     return int(round(duration_ns / dt_ns))
 
 
 __all__ = ["ANSWER", "BARRIER_STATES", "LATE_IGNORED", "LATE_TAKEN", "REPEAT",
-           "RecorderWindow", "SampleHandshake", "StartBarrier", "progress_due", "samples_in",
-           "timeout_logged"]
+           "RecorderWindow", "SampleHandshake", "StartBarrier", "clock_due", "progress_due",
+           "recorder_window_ns", "samples_in", "timeout_logged"]
