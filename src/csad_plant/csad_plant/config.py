@@ -184,6 +184,14 @@ class PlantNodeConfig:
     progress_period_s: float = param(10.0, "lockstep: log the simulated time and the "
                                      "real-time factor every this much simulated time; 0 = "
                                      "never (s)", lo=0.0, hi=1e6)
+    clock_period_s: float = param(0.1, "lockstep: publish /clock only at the first sample at "
+                                  "or after each multiple of this much simulated time, at t = "
+                                  "0 and at the last sample of node.run_time_s; at most the "
+                                  "step (1 / dynamics.rate_hz): at every sample. Every data "
+                                  "message carries its sample's stamp; the other nodes' clocks "
+                                  "(timers, stamp checks) then lag the samples by less than "
+                                  "this: keep it below their node.max_future_s (0.5 s) (s, "
+                                  "simulated)", lo=0.0, hi=0.25)
     wait_ready: str = param("", "before step 0, wait for these nodes (comma-separated names) "
                             "to announce on /csad/ready that their inputs are connected; empty "
                             "= every announcer discovered")

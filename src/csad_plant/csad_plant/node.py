@@ -99,6 +99,7 @@ class PlantNode(Node):
         self._t_tick: float | None = None
         npc = self.node_params.config
         self.handshake = ls.SampleHandshake()           # lockstep: the answer to each sample
+        self.clock_ns: int | None = None                # lockstep: the newest /clock published
         # realtime: the statistics start after the warm-up (1 s = 100 samples at 100 Hz)
         self.warmup_samples = ls.samples_in(s_to_ns(npc.realtime_warmup_s), self.ns)
         self.counts = {"samples": 0, "answers": 0, "late_answers": 0, "timeouts": 0,
@@ -182,7 +183,10 @@ class PlantNode(Node):
     def _wait_for_recorder(self, ex, t_ns):
         """Recorder back-pressure (lockstep.RecorderWindow): spin while it lags too far."""
         npc = self.node_params.config         # read per sample: node.* may be set at run time
-        win = ls.RecorderWindow(s_to_ns(npc.max_recorder_lag_s), s_to_ns(npc.recorder_wait_max_s))
+        # at least the clock period: a recorder's progress may be as old as the newest /clock
+        win = ls.RecorderWindow(ls.recorder_window_ns(s_to_ns(npc.max_recorder_lag_s),
+                                                      s_to_ns(npc.clock_period_s)),
+                                s_to_ns(npc.recorder_wait_max_s))
         if not win.behind(t_ns, self.recorder_ns):
             return
         win.start(time.monotonic_ns())
@@ -377,12 +381,20 @@ class PlantNode(Node):
             self.plant.reset()
             self._next_diag_ns = 0
             hs.reset()
+            self.clock_ns = None                  # the clock starts again at t = 0
         t_ns = self.plant.k * self.ns
         self._wait_for_recorder(ex, t_ns)
         stamp = ns_to_stamp(t_ns)
-        clk = Clock()
-        clk.clock = stamp
-        self.pub_clock.publish(clk)
+        # /clock at t = 0, every node.clock_period_s and the last sample of node.run_time_s
+        # (lockstep.clock_due): every data message carries its stamp, the nodes' clocks serve
+        # only their timers and stamp checks
+        run_ns = s_to_ns(cfg.run_time_s)
+        if ls.clock_due(t_ns, self.clock_ns, s_to_ns(cfg.clock_period_s), self.ns,
+                        last_sample=bool(run_ns) and t_ns + self.ns > run_ns):
+            clk = Clock()
+            clk.clock = stamp
+            self.pub_clock.publish(clk)
+            self.clock_ns = t_ns
         hs.begin(t_ns)
         meas = self._publish_sample(stamp)
         hs.expect(time.monotonic_ns(), s_to_ns(cfg.lockstep_timeout_s),
