@@ -1,8 +1,147 @@
-"""Real-time factor of the offline twin: the full 4-corner test, L1 with MRS on lab2.
-Run: python benchmarks/bench_twin.py"""
+"""Real-time factor of the offline twin (the full 4-corner test) and its per-stage cost.
+
+Run (quiet machine):   python benchmarks/bench_twin.py
+                       python benchmarks/bench_twin.py --stages      # + per-stage breakdown
+                       python benchmarks/bench_twin.py --profile     # + cProfile top 25
+
+The real-time factor is simulated time over wall time of ``csad_bringup.twin.run`` with
+``log=False``, best of ``--repeat`` runs (default 3), CPU time beside it. ``--stages`` runs
+once more with a timer around each core call (plant measure / advance, estimator, guidance,
+controller, allocator, thrusters, metrics; the thrusters' step is taken out of the plant's
+advance) and prints the exclusive cost per simulated step in microseconds; the rest (the
+twin's own loop, the pose round trips, the log rows) is "loop". The timers add about 0.2 us a
+call, so the stages' sum exceeds the untimed run's step by a little.
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import pstats
+import time
+
 from csad_bringup import twin
 
-for law, h in (("l1", "mrs"), ("npnv", "none")):
-    r = twin.run("lab2", law=law, handling=h, log=False)
-    print(f"{law} {h}: {r.sim_time_s:.1f} s simulated in {r.wall_time_s:.2f} s, real-time "
-          f"factor {r.rtf:.0f}x")
+CONFIGS = (("lab2", "l1", "mrs"), ("lab2", "npnv", "none"), ("lab2", "ii", "mrs+cg"),
+           ("thesis_sim", "l1", "mrs"), ("lab1", "l1", "mrs"))
+
+
+def run_once(profile, law, h, **kw):
+    c0 = time.process_time()
+    r = twin.run(profile, law=law, handling=h, log=False, **kw)
+    return r, time.process_time() - c0
+
+
+class StageTimer:
+    """Exclusive wall time per stage: wrap a bound or class method; nested calls (the
+    thrusters' step inside the plant's advance) are subtracted from their caller."""
+
+    def __init__(self):
+        self.total = {}
+        self.calls = {}
+        self._stack = []
+        self._patched = []
+
+    def wrap(self, owner, attr, stage):
+        orig = getattr(owner, attr)
+        pc = time.perf_counter
+        stack, total, calls = self._stack, self.total, self.calls
+        total.setdefault(stage, 0.0)
+        calls.setdefault(stage, 0)
+
+        def timed(*a, **k):
+            stack.append(0.0)
+            t0 = pc()
+            try:
+                return orig(*a, **k)
+            finally:
+                dt = pc() - t0
+                child = stack.pop()
+                total[stage] += dt - child
+                calls[stage] += 1
+                if stack:
+                    stack[-1] += dt
+        self._patched.append((owner, attr, orig))
+        setattr(owner, attr, timed)
+
+    def undo(self):
+        for owner, attr, orig in reversed(self._patched):
+            setattr(owner, attr, orig)
+        self._patched.clear()
+
+
+def stages(profile, law, h):
+    """One run with every core call timed: {stage: us per simulated step}, loop, total."""
+    from csad_control.core import Controller
+    from csad_estimator import core as ecore
+    from csad_guidance.core import Guidance
+    from csad_metrics.core import Metrics
+    from csad_plant.core import Plant
+    from csad_thrusters.allocation import Allocator
+    from csad_thrusters.dynamics import ThrusterModel
+    st = StageTimer()
+    st.wrap(Plant, "measure", "plant (mocap measure)")
+    st.wrap(Plant, "advance", "plant (advance)")
+    st.wrap(Plant, "command_thrusters", "thrusters (command)")
+    st.wrap(Plant, "command", "plant (command)")
+    st.wrap(ThrusterModel, "step", "thrusters (step)")
+    st.wrap(Allocator, "allocate", "allocator")
+    st.wrap(ecore.PoseEstimator, "step", "estimator")
+    st.wrap(ecore.PoseEstimator, "set_applied_force", "estimator")
+    st.wrap(Guidance, "step", "guidance")
+    st.wrap(Controller, "command", "controller")
+    st.wrap(Controller, "set_attained", "controller")
+    st.wrap(Metrics, "update", "metrics")
+    t0 = time.perf_counter()
+    try:
+        r = twin.run(profile, law=law, handling=h, log=False)
+    finally:
+        st.undo()
+    wall = time.perf_counter() - t0
+    n = max(1, int(round(r.sim_time_s * 100.0)))
+    per = {k: 1e6 * v / n for k, v in st.total.items() if st.calls[k]}
+    per["loop (twin.run itself)"] = 1e6 * wall / n - sum(per.values())
+    return r, per, 1e6 * wall / n
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stages", action="store_true", help="per-stage cost per step")
+    ap.add_argument("--profile", action="store_true", help="cProfile of lab2 L1+MRS")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", default=None, help="one configuration: profile,law,handling")
+    a = ap.parse_args()
+    cfgs = CONFIGS if a.only is None else (tuple(a.only.split(",")),)
+    print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min)")
+    print("| configuration | simulated (s) | wall (s) | CPU (s) | real-time factor | "
+          "us CPU / step |")
+    print("|---|---|---|---|---|---|")
+    for prof, law, h in cfgs:
+        best = None
+        for _ in range(max(1, a.repeat)):
+            r, cpu = run_once(prof, law, h)
+            if best is None or r.wall_time_s < best[0].wall_time_s:
+                best = (r, cpu)
+        r, cpu = best
+        n = r.sim_time_s * 100.0
+        print(f"| {prof} {law} {h} | {r.sim_time_s:.1f} | {r.wall_time_s:.2f} | {cpu:.2f} | "
+              f"{r.rtf:.0f}x | {1e6 * cpu / n:.1f} |", flush=True)
+    if a.stages:
+        for prof, law, h in cfgs:
+            r, per, step_us = stages(prof, law, h)
+            print(f"\nper-stage cost, {prof} {law} {h} (us wall per simulated 10 ms step, "
+                  f"timed run {step_us:.1f} us/step):")
+            for k, v in sorted(per.items(), key=lambda kv: -kv[1]):
+                print(f"  {k:28s} {v:6.2f}")
+    if a.profile:
+        prof, law, h = cfgs[0]
+        pr = cProfile.Profile()
+        pr.enable()
+        twin.run(prof, law=law, handling=h, log=False)
+        pr.disable()
+        print(f"\ncProfile, {prof} {law} {h}:")
+        pstats.Stats(pr).sort_stats("tottime").print_stats(25)
+
+
+if __name__ == "__main__":
+    main()

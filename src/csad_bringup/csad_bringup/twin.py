@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import time
+from array import array
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -119,12 +120,16 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
     uses_cg = prof.controller.uses_cg
     t_end = max_time_s if max_time_s is not None else prof.metrics.max_time_s
     n_max = int(round(t_end * prof.plant.dynamics.rate_hz))
-    rows = [] if log else None
+    # the log: one flat array of doubles, a row of len(LOG_COLUMNS) a step (a list of tuples
+    # costs ten times the memory and its conversion at the end a second pass)
+    rows = array("d") if log else None
+    put = rows.extend if log else None
     switches = []
     faults = []
     parts = {"plant": plant, "estimator": est, "controller": ctl, "guidance": gd}
     estimator_alive = True
     last_est = None
+    g_eta = g_deta = g_ddeta = target = None
     t0 = time.perf_counter()
     next_progress = 1.0
     completed = False
@@ -170,7 +175,11 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                 tr((k, stage.GUIDE))
             if g.switched:
                 switches.append(k)
-            target = Target(_rt(g.eta), g.deta, g.ddeta)
+            if g.eta is not g_eta or g.deta is not g_deta or g.ddeta is not g_ddeta:
+                target = Target(_rt(g.eta), g.deta, g.ddeta)
+                g_eta, g_deta, g_ddeta = g.eta, g.deta, g.ddeta
+            # else the very same target objects as the last sample (a step reference holds
+            # its corner): the same round trip, the same Target
             out = ctl.command(t, eta_h, nu_h, target, estimate=EstimateState.from_mode(mode))
             if tr:
                 tr((k, stage.CONTROL))
@@ -198,8 +207,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
             if tr:
                 tr((k, stage.METRICS))
             if rows is not None:
-                rows.append((t, *truth_eta, *truth_nu, *eta_h, *nu_h, *target.eta, *ref, *tau,
-                             *out.tau_desired, leg, met.e, MODE_CODES.get(mode, -1)))
+                put((t, *truth_eta, *truth_nu, *eta_h, *nu_h, *target.eta, *ref, *tau,
+                     *out.tau_desired, leg, met.e, MODE_CODES.get(mode, -1)))
             if g.done:
                 completed = True
                 plant.advance()
@@ -208,13 +217,14 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
                 break
         elif rows is not None and last_est is not None:
             # no estimate this sample: the thrust is held
-            rows.append((t, *truth_eta, *truth_nu, *last_est[0], *last_est[1],
-                         *gd.goal(), *gd.goal(), *ctl.tau_applied, *ctl.tau_desired, gd.leg,
-                         met.e, -1))
+            put((t, *truth_eta, *truth_nu, *last_est[0], *last_est[1],
+                 *gd.goal(), *gd.goal(), *ctl.tau_applied, *ctl.tau_desired, gd.leg,
+                 met.e, -1))
         plant.advance()
         if tr:
             tr((k, stage.ADVANCE))
-        if alloc is not None and plant.thruster_out is not None:
+        if alloc is not None and plant.thruster_out is not None and (
+                plant.thruster_out.active or failed_seen):     # none active: none failed
             failed = failed_for_allocation(plant.thruster_out.active)
             if failed != failed_seen:
                 failed_seen = failed
@@ -223,7 +233,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
             next_progress += 1.0
             progress(plant.t, gd.leg)
     wall = time.perf_counter() - t0
-    arr = np.array(rows, dtype=float) if rows else np.zeros((0, len(LOG_COLUMNS)))
+    arr = (np.frombuffer(rows, dtype=float).reshape(-1, len(LOG_COLUMNS)) if rows
+           else np.zeros((0, len(LOG_COLUMNS))))
     return RunResult(
         profile=prof.name, law=ctl.config.law, handling=ctl.config.handling,
         seed=prof.plant.seed, completed=completed, sim_time_s=plant.t, wall_time_s=wall,

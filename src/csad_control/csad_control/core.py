@@ -110,6 +110,7 @@ class Controller:
                                   "allowed for a plant, refused for a controller (the Lyapunov "
                                   "designs need M = M^T)")
         self.me = self.model.m_entries()
+        self._set_flags(config)
         self._build_parts(config)
         self.t_prev: float | None = None
         self.t_law: float | None = None
@@ -130,6 +131,15 @@ class Controller:
         self._attained = None                     # (tau_body, t_s) of the last attained force
         self.over_limit_ticks = 0                 # applied force above actuator_limit (total)
         self._window = _DemandWindow()
+
+    def _set_flags(self, cfg):
+        """The configuration's choices the tick reads, looked up once per configuration (the
+        config is frozen; :meth:`reconfigure` calls this again)."""
+        self._law = cfg.law
+        self._uses_cg = cfg.uses_cg
+        self._uses_mrs = cfg.uses_mrs
+        self._lp_on = cfg.law == "l1" and cfg.l1.lp_cutoff_hz > 0.0
+        self._attained_topic = cfg.attained.source == "topic"
 
     def _build_parts(self, cfg):
         self.l1 = L1Adaptation(self.model, cfg.l1)
@@ -155,6 +165,7 @@ class Controller:
             self.me = self.model.m_entries()
         old = self.config
         self.config = config
+        self._set_flags(config)
         law_changed = config.law != old.law
         self._build_parts_keep(old, config)
         if law_changed or config.handling != old.handling:
@@ -219,6 +230,7 @@ class Controller:
         if not _finite(eta, nu, target.eta, target.deta, target.ddeta) or not math.isfinite(t_s):
             raise ControllerError("non-finite estimate or target refused")
         cfg = self.config
+        law = self._law
         if self.t_prev is None:
             dt = 0.0
             self.l1.reset(eta, nu, self.l1.w_hat)
@@ -244,7 +256,7 @@ class Controller:
             self.lp.reset()
             self.t_law = None
             self._safe = False
-            if not cfg.uses_mrs:
+            if not self._uses_mrs:
                 self.limiter.start(tuple(cfg.switch_step_fraction * m for m in cfg.mrs.sat_m))
         t_before = self.t_prev
         self.t_prev = t_s
@@ -254,11 +266,12 @@ class Controller:
         psi = eta[2]
 
         # -- adaptation over the last interval, with the force that acted
-        if dt > 0.0 and cfg.law == "l1":
+        if dt > 0.0 and law == "l1":
             self.l1.step(dt, eta, nu, acted)
 
         # -- reference: target, or the governed reference
-        if cfg.uses_cg:
+        uses_cg = self._uses_cg
+        if uses_cg:
             if dt > 0.0:
                 # the rate of the last tick, held by the governor (zero after its reset)
                 self.cg.step(dt, self.cg.deta_i)
@@ -272,16 +285,16 @@ class Controller:
 
         due = self.t_law is None or (t_s - self.t_law) >= cfg.control_period_s - 1e-9
         info = {}
-        if due or cfg.law == "ii":
+        if due or law == "ii":
             z1, alpha, dalpha, _ = kinematics(eta, nu, ref, dref, ddref, cfg.nominal, q, dq)
             z2 = (nu[0] - alpha[0], nu[1] - alpha[1], nu[2] - alpha[2])
-            if cfg.law == "ii" and dt > 0.0:
+            if law == "ii" and dt > 0.0:
                 self.ii.step(dt, nu, psi, z2, dalpha, acted)
             if due:
-                if cfg.law in ("npnv", "nplv"):
+                if law in ("npnv", "nplv"):
                     tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
-                                         linear=cfg.law == "nplv")
-                elif cfg.law == "l1":
+                                         linear=law == "nplv")
+                elif law == "l1":
                     tau, _ = nominal_tau(self.model, self.me, nu, alpha, dalpha, cfg.nominal,
                                          linear=False)
                     # tau - R^T w^ (eq. 2.62: the NED disturbance estimate in the body frame)
@@ -297,7 +310,7 @@ class Controller:
 
         # -- the L1 LP variant: the control input low-pass filtered at the tick
         tau_in = self.tau_c
-        if cfg.law == "l1" and cfg.l1.lp_cutoff_hz > 0.0:
+        if self._lp_on:
             if self.lp.y is None:
                 self.lp.reset(applied_before)     # bumpless: from the force being applied
             tau_in = self.lp.step(dt, self.tau_c)
@@ -305,7 +318,7 @@ class Controller:
             self.lp.reset()
 
         # -- actuator handling
-        if cfg.uses_mrs:
+        if self._uses_mrs:
             if acted is not applied_before:
                 self.mrs.condition(applied_before, acted)
             applied = self.mrs.step(dt, tau_in) if dt > 0.0 else self.mrs.output
@@ -315,7 +328,7 @@ class Controller:
         self.tau_applied = applied
         self._check_demand(applied)
         self.tau_desired = self.tau_c
-        return ControlOutput(applied, self.tau_c, self.cg.eta_i if cfg.uses_cg else None,
+        return ControlOutput(applied, self.tau_c, self.cg.eta_i if uses_cg else None,
                              due, False, info)
 
     # ------------------------------------------------------------------ the policies
@@ -363,7 +376,7 @@ class Controller:
 
     def _acted(self, applied_before, t_before):
         """The force that acted over the interval after the tick at ``t_before``."""
-        if self.config.attained.source != "topic":
+        if not self._attained_topic:
             return applied_before
         a = self._attained
         if a is not None and t_before is not None and abs(a[1] - t_before) <= ATTAINED_STAMP_TOL_S:
@@ -377,15 +390,19 @@ class Controller:
         w = self._window
         w.ticks += 1
         pk = w.peak
-        lim = self.config.actuator_limit
-        over = False
-        for i in range(3):
-            a = tau[i] if tau[i] >= 0.0 else -tau[i]
-            if a > pk[i]:
-                pk[i] = a
-            if lim[i] > 0.0 and a > lim[i]:
-                over = True
-        if over:
+        l0, l1, l2 = self.config.actuator_limit
+        t0, t1, t2 = tau
+        # per DOF, written out: |tau_i| against the peak and the limit
+        a0 = t0 if t0 >= 0.0 else -t0
+        a1 = t1 if t1 >= 0.0 else -t1
+        a2 = t2 if t2 >= 0.0 else -t2
+        if a0 > pk[0]:
+            pk[0] = a0
+        if a1 > pk[1]:
+            pk[1] = a1
+        if a2 > pk[2]:
+            pk[2] = a2
+        if (l0 > 0.0 and a0 > l0) or (l1 > 0.0 and a1 > l1) or (l2 > 0.0 and a2 > l2):
             w.ticks_over += 1
             self.over_limit_ticks += 1
 

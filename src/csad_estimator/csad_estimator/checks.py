@@ -297,12 +297,12 @@ class Force:
 
     def check(self, tau_body):
         """The force to use (N, N, N m), or None when refused."""
-        t = (float(tau_body[0]), float(tau_body[1]), float(tau_body[2]))
-        if not math.isfinite(t[0] + t[1] + t[2]):
+        t0, t1, t2 = float(tau_body[0]), float(tau_body[1]), float(tau_body[2])
+        if not math.isfinite(t0 + t1 + t2):
             self.counters.refused_force += 1
             return None
-        lim = self.config.max_force
-        c = tuple(clamp(t[i], lim[i]) for i in range(3))
-        if c != t:
+        l0, l1, l2 = self.config.max_force
+        c0, c1, c2 = clamp(t0, l0), clamp(t1, l1), clamp(t2, l2)
+        if c0 != t0 or c1 != t1 or c2 != t2:
             self.counters.force_clamped += 1
-        return c
+        return (c0, c1, c2)

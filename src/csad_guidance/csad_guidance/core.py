@@ -93,6 +93,7 @@ class Guidance:
     def __init__(self, config: GuidanceConfig):
         self.config = config
         self.points = config.points()
+        self._tol_psi_rad = math.radians(config.tol_psi_deg)     # once, not every step
         self.reset()
 
     def reset(self):
@@ -130,7 +131,7 @@ class Guidance:
             goal = self.goal()
             inside = (abs(eta_ned[0] - goal[0]) < cfg.tol_xy_m
                       and abs(eta_ned[1] - goal[1]) < cfg.tol_xy_m
-                      and abs(ssa(eta_ned[2] - goal[2])) < math.radians(cfg.tol_psi_deg))
+                      and abs(ssa(eta_ned[2] - goal[2])) < self._tol_psi_rad)
             if inside:
                 if self._inside_since is None:
                     self._inside_since = t_s

@@ -218,25 +218,30 @@ class Metrics:
         leg_tot = self.thruster_legs.get(leg)
         if leg_tot is None:
             leg_tot = self.thruster_legs[int(leg)] = ThrusterTotals()
+        alpha = tuple(alpha_rad)
         if self._t_thr_prev is not None:
             dt = t_s - self._t_thr_prev
             if dt > 0.0:
                 tp, ap, pp = self._thrust_prev, self._alpha_prev, self._power_prev
-                same_alpha = tuple(alpha_rad) == ap
+                # the running sums bound once (the loop runs every tick)
+                tt, te, lt, le = (tot.thrust_iadc_n, tot.shaft_energy_j,
+                                  leg_tot.thrust_iadc_n, leg_tot.shaft_energy_j)
                 for i in range(N_THRUSTERS):
                     dth = abs(thrust_n[i] - tp[i])
                     den = pp[i] * dt
-                    tot.thrust_iadc_n[i] += dth
-                    tot.shaft_energy_j[i] += den
-                    leg_tot.thrust_iadc_n[i] += dth
-                    leg_tot.shaft_energy_j[i] += den
-                    if not same_alpha:
+                    tt[i] += dth
+                    te[i] += den
+                    lt[i] += dth
+                    le[i] += den
+                if alpha != ap:
+                    ta, la = tot.azimuth_iadc_rad, leg_tot.azimuth_iadc_rad
+                    for i in range(N_THRUSTERS):
                         dal = abs(ssa(float(alpha_rad[i]) - ap[i]))
-                        tot.azimuth_iadc_rad[i] += dal
-                        leg_tot.azimuth_iadc_rad[i] += dal
+                        ta[i] += dal
+                        la[i] += dal
         self._t_thr_prev = t_s
         self._thrust_prev = tuple(thrust_n)
-        self._alpha_prev = tuple(alpha_rad)
+        self._alpha_prev = alpha
         self._power_prev = power
 
     def vector(self, leg: int) -> list[float]:

@@ -27,6 +27,8 @@ from .config import FAULT_CODES, PlantConfig
 
 #: Faults that change a number of captures (not a stretch of time).
 FRAME_FAULTS = ("jump", "heading", "quat_zero", "quat_nonunit")
+#: The random faults, in the order their countdowns are drawn and advanced.
+RANDOM_KINDS = ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit")
 
 
 class Draws:
@@ -179,6 +181,9 @@ class Mocap:
                       "quat_zero": self._gap(f.quat_zero_rate, self.u_pose),
                       "quat_nonunit": self._gap(f.quat_nonunit_rate, self.u_pose)}
         self._any_random = any(v is not None for v in self._left.values())
+        # the kinds with a countdown, in the order of _random_starts (a rate is fixed: a kind
+        # without a countdown never gets one), so that the loop skips the others
+        self._random_kinds = tuple(k for k in RANDOM_KINDS if self._left[k] is not None)
         self.samples = 0
         self.dropped = 0
 
@@ -216,10 +221,11 @@ class Mocap:
         f = self.cfg.faults
         new = []
         left = self._left
-        for kind in ("freeze", "jump", "dropout", "heading", "quat_zero", "quat_nonunit"):
-            n = left[kind]
-            if n is None or kind in self.active or kind in ended:
+        active = self.active
+        for kind in self._random_kinds:
+            if kind in active or kind in ended:
                 continue
+            n = left[kind]
             n -= 1
             if n > 0:
                 left[kind] = n
