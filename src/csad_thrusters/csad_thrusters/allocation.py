@@ -35,6 +35,12 @@ Every method: failed thrusters are never commanded (their bounds are [0, 0] and 
 problem), the attained force after the limits is reported with the residual tau - attained.
 With ``compensate_losses`` the allocation is in effective thrust (loss model of
 ``LossConfig``) and the command per thruster is effective / loss factor.
+
+Speed (the twin allocates every control sample): the products with B and the pseudo-inverses
+stay numpy's (its BLAS kernel fixes their rounding: a scalar sum of the same products differs
+in the last bit), everything around them is scalar Python on precomputed bounds, and the
+pseudo-inverse of every free set met is kept; bit-identical to the plain form
+(tests/thrusters/test_thrusters_fast.py).
 """
 from __future__ import annotations
 
@@ -217,12 +223,20 @@ class Allocator:
         self.lo = np.where(alive, rev, 0.0)
         self._hi_l, self._lo_l = self.hi.tolist(), self.lo.tolist()
         self._alive_l = alive.tolist()
+        self._alive_idx = [i for i in range(N_THRUSTERS) if self._alive_l[i]]
+        self._dead_idx = np.flatnonzero(~alive)
+        # the bounds as compared (the same floats as computed inline)
+        self._hi_in = [h + 1e-12 for h in self._hi_l]      # within the limits
+        self._lo_in = [lo - 1e-12 for lo in self._lo_l]
+        self._hi_sat = [h - 1e-9 for h in self._hi_l]      # at a bound (saturated)
+        self._lo_sat = [lo + 1e-9 if lo < 0.0 else None for lo in self._lo_l]
         self._inv_fwd = 1.0 / self.k_fwd if self.k_fwd > 0.0 else 0.0
         self._inv_rev = 1.0 / self.k_rev if self.k_rev > 0.0 else 0.0
         self.sectors = forbidden_sectors(th) if config.forbidden_zones else [[]] * N_THRUSTERS
         self.alpha = (self.delta.copy() if alpha_rad is None
                       else np.asarray(alpha_rad, dtype=float).copy())
         self.f = np.zeros(N_THRUSTERS)
+        self._alpha_of, self._alpha_t = None, ()
         self._B = b_matrix(self.lx, self.ly, self.delta)
         self._pinv_cache: dict = {}
         idx = np.flatnonzero(alive)
@@ -259,14 +273,19 @@ class Allocator:
         return P
 
     def _alloc_pinv(self, tau):
-        lo, hi = self._lo_l, self._hi_l
-        f = self._P_full @ tau
+        """(f array, f list, iterations) of the pseudo-inverse and the saturation mode."""
+        f = self._P_full.dot(tau)       # ndarray.dot: the gemv of @, less overhead
         fl = f.tolist()
-        if all(lo[i] - 1e-12 <= fl[i] <= hi[i] + 1e-12 for i in range(N_THRUSTERS)):
-            return f, 1
+        for v, lo_in, hi_in in zip(fl, self._lo_in, self._hi_in):
+            if not lo_in <= v <= hi_in:
+                break
+        else:
+            return f, fl, 1
+        lo, hi = self._lo_l, self._hi_l
         mode = self.config.saturation
         if mode == "clip":
-            return np.clip(f, self.lo, self.hi), 1
+            f = np.clip(f, self.lo, self.hi)
+            return f, f.tolist(), 1
         if mode == "scale":
             s = 1.0
             for i in range(N_THRUSTERS):
@@ -274,25 +293,30 @@ class Allocator:
                     s = max(s, fl[i] / hi[i])
                 elif fl[i] < lo[i]:
                     s = max(s, fl[i] / lo[i])
-            return f / s, 1
+            f = f / s
+            return f, f.tolist(), 1
         # redistribute: fix the thrusters beyond their bounds, re-solve the rest
-        free = [i for i in range(N_THRUSTERS) if self._alive_l[i]]
-        fixed = np.zeros(N_THRUSTERS)
+        hi_in, lo_in = self._hi_in, self._lo_in
+        free = self._alive_idx.copy()
+        fixed = [0.0] * N_THRUSTERS
         it = 1
         while True:
-            over = [i for i in free if fl[i] > hi[i] + 1e-12 or fl[i] < lo[i] - 1e-12]
+            over = [i for i in free if fl[i] > hi_in[i] or fl[i] < lo_in[i]]
             if not over:
                 break
             for i in over:
                 fixed[i] = hi[i] if fl[i] > hi[i] else lo[i]
                 free.remove(i)
             it += 1
-            f = fixed.copy()
+            fl = fixed.copy()
             if not free:
                 break
-            f[free] = self._pinv(tuple(free)) @ (tau - self._B @ fixed)
-            fl = f.tolist()
-        return np.clip(f, self.lo, self.hi), it
+            rest = self._pinv(tuple(free)).dot(tau - self._B.dot(np.array(fixed))).tolist()
+            for j, i in enumerate(free):
+                fl[i] = rest[j]
+        # np.clip(f, lo, hi): max then min, element by element
+        fl = [min(max(v, lo[i]), hi[i]) for i, v in enumerate(fl)]
+        return np.array(fl), fl, it
 
     # -- qp (fixed angles) ------------------------------------------------------------------
     def _alloc_qp(self, tau):
@@ -301,7 +325,7 @@ class Allocator:
                              self.f[idx], cache=self._qp_cache)
         f = np.zeros(N_THRUSTERS)
         f[idx] = x
-        return f, it
+        return f, None, it
 
     # -- qp with rotatable azimuths -----------------------------------------------------------
     def _extended_angles(self, tau, a0):
@@ -357,36 +381,40 @@ class Allocator:
         alpha = self.alpha.copy()
         alpha[idx] = a
         self.alpha = alpha
-        return f, it
+        return f, None, it
 
     # -- the public step ------------------------------------------------------------------
     def allocate(self, tau_body) -> Allocation:
         """Allocate the generalized force ``tau_body`` = [X, Y, N] (body frame)."""
-        tx, ty, tn = (float(v) for v in tau_body)
+        tx, ty, tn = map(float, tau_body)
         if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tn)):
             raise ValueError(f"non-finite force {(tx, ty, tn)} refused; expected finite "
                              "[X, Y, N]")
         tau = np.array((tx, ty, tn))
         method = self.config.method
         if method == "pinv":
-            f, it = self._alloc_pinv(tau)
+            f, fl, it = self._alloc_pinv(tau)
         elif method == "qp":
-            f, it = self._alloc_qp(tau)
+            f, fl, it = self._alloc_qp(tau)
         else:
-            f, it = self._alloc_qp_azimuth(tau)
+            f, fl, it = self._alloc_qp_azimuth(tau)
         if self.failed:
-            f[~self.alive] = 0.0
+            f[self._dead_idx] = 0.0
+            fl = None
         self.f = f
         B = self._B if method != "qp_azimuth" else b_matrix(self.lx, self.ly, self.alpha)
-        ax, ay, an = (B @ f).tolist()
-        fl = f.tolist()
-        hi, lo, alive = self._hi_l, self._lo_l, self._alive_l
+        ax, ay, an = B.dot(f).tolist()
+        if fl is None:
+            fl = f.tolist()
         kf, kr = self._inv_fwd, self._inv_rev
-        cmd = tuple(v * kf if v >= 0.0 else v * kr for v in fl)
-        tol = 1e-9
-        sat = tuple(alive[i] and (fl[i] >= hi[i] - tol or (lo[i] < 0.0 and fl[i] <= lo[i] + tol))
-                    for i in range(N_THRUSTERS))
-        return Allocation(tuple(fl), cmd, tuple(self.alpha.tolist()), (ax, ay, an),
+        cmd = tuple([v * kf if v >= 0.0 else v * kr for v in fl])
+        # at a bound: alive and (at the upper one, or at a negative lower one), 1e-9 N
+        sat = tuple([alive and (v >= h or (lo is not None and v <= lo))
+                     for alive, v, h, lo in zip(self._alive_l, fl, self._hi_sat,
+                                                self._lo_sat)])
+        if self.alpha is not self._alpha_of:
+            self._alpha_of, self._alpha_t = self.alpha, tuple(self.alpha.tolist())
+        return Allocation(tuple(fl), cmd, self._alpha_t, (ax, ay, an),
                           (tx - ax, ty - ay, tn - an), sat, it)
 
     def reset(self, alpha_rad=None):

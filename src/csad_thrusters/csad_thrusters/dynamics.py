@@ -19,6 +19,12 @@ Per thruster i, every step of dt_s:
   else);
 
 and the generalized force is tau = B(alpha) f_eff (``allocation.b_matrix``, eq. (1)).
+
+Speed (the twin steps this every 10 ms): the step is scalar Python in the order of the
+equations above, with what does not change from step to step kept (cos, sin and the moment arm
+lx sin a - ly cos a of each thruster's last angle; whether its jet is in a sector at that
+angle), and without the failure bookkeeping while no failure is scripted, drawn or active.
+The outputs are bit-identical to the plain form (tests/thrusters/test_thrusters_fast.py).
 """
 from __future__ import annotations
 
@@ -33,6 +39,10 @@ from .allocation import forbidden_sectors, in_sector
 from .config import FAILURE_CODES, N_THRUSTERS, ThrusterModelConfig
 
 KINDS = ("lost", "stuck", "reduced", "ignore")
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi            # ssa(x) = (x + pi) % 2 pi - pi, as csad_model.ssa
+_ONES = (1.0,) * N_THRUSTERS
+_NONE: frozenset = frozenset()
 
 
 @dataclass
@@ -53,7 +63,7 @@ class Failure:
                 "duration_s": self.duration_s, "size": self.size, "scripted": self.scripted}
 
 
-@dataclass
+@dataclass(slots=True)
 class ThrusterOutput:
     """The thrusters after one step: ``tau_body`` [X, Y, N]; per thruster the effective
     thrust (N), propeller speed (rev/s), azimuth (rad), shaft power (W); failures active now
@@ -115,6 +125,8 @@ class ThrusterModel:
                      for i in range(N_THRUSTERS)]
         self.sectors = forbidden_sectors(th)
         self.rotatable = config.azimuth == "rotatable"
+        self._lx, self._ly = tuple(th.geometry.lx_m), tuple(th.geometry.ly_m)
+        self._random_on = config.failures.rate_per_s > 0.0
         self.scripted = []
         s = config.failures.scripted
         for k in range(0, len(s), 5):
@@ -129,8 +141,15 @@ class ThrusterModel:
         self.cmd_thrust = [0.0] * N_THRUSTERS
         self.cmd_alpha = list(self.geo.delta_rad)
         self._held: dict[int, tuple] = {}
-        #: the command each thruster acted on in the last step (what an ignoring one keeps)
-        self._taken = [(0.0, a) for a in self.geo.delta_rad]
+        #: the command each thruster acted on in the last step (what an ignoring one keeps);
+        #: None while no failure is about: then it is the pair of command lists in _taken_src
+        #: (command() replaces those lists, never changes them)
+        self._taken: list | None = [(0.0, a) for a in self.geo.delta_rad]
+        self._taken_src = None
+        #: per thruster its last angle and what follows from it: cos, sin, the moment arm
+        #: lx sin a - ly cos a, whether the jet is in a sector at forward / reverse thrust
+        #: (None: not asked yet)
+        self._at_angle = [[None] * 6 for _ in range(N_THRUSTERS)]
         self.failures: list[Failure] = [Failure(f.kind, f.thruster, f.start_s, f.duration_s,
                                                 f.size) for f in self.scripted]
         self._active_prev: set = set()
@@ -141,12 +160,12 @@ class ThrusterModel:
     def command(self, thrust_n, alpha_rad=None):
         """New commands (held until the next): open-water thrust per thruster (N, signed) and,
         for rotatable azimuths, the angles (rad). Non-finite values are refused."""
-        t = [float(x) for x in thrust_n]
-        if len(t) != N_THRUSTERS or not all(math.isfinite(x) for x in t):
+        t = list(map(float, thrust_n))
+        if len(t) != N_THRUSTERS or not all(map(math.isfinite, t)):
             raise ValueError(f"thrust command {t} refused: expected {N_THRUSTERS} finite values")
         if alpha_rad is not None:
-            a = [float(x) for x in alpha_rad]
-            if len(a) != N_THRUSTERS or not all(math.isfinite(x) for x in a):
+            a = list(map(float, alpha_rad))
+            if len(a) != N_THRUSTERS or not all(map(math.isfinite, a)):
                 raise ValueError(f"azimuth command {a} refused: expected {N_THRUSTERS} finite "
                                  "angles")
             self.cmd_alpha = a
@@ -175,65 +194,107 @@ class ThrusterModel:
         """Advance dt_s: failures at the present time, then speeds, azimuths, thrust, tau."""
         if not dt_s > 0.0:
             raise ValueError(f"dt_s must be positive, got {dt_s}")
-        self._random_failures(dt_s)
-        active = self.active_failures()
-        now = {(f.kind, f.thruster, f.start_s) for f in active}
-        started = [f for f in active if (f.kind, f.thruster, f.start_s) not in self._active_prev]
-        ended = [f for f in self.failures if (f.kind, f.thruster, f.start_s) in
-                 self._active_prev and (f.kind, f.thruster, f.start_s) not in now]
-        self._active_prev = now
-        lost, stuck, ignore = set(), set(), set()
-        factor = [1.0] * N_THRUSTERS
-        for f in active:
-            if f.kind == "lost":
-                lost.add(f.thruster)
-            elif f.kind == "stuck":
-                stuck.add(f.thruster)
-            elif f.kind == "reduced":
-                factor[f.thruster] *= f.size
-            else:
-                ignore.add(f.thruster)
-        for i in list(self._held):
-            if i not in ignore:
-                del self._held[i]
-        for i in ignore:
-            self._held.setdefault(i, self._taken[i])
-        p, loss, geo = self.prop, self.loss, self.geo
+        held = self._held
+        if self.failures or self._random_on or self._active_prev:
+            self._random_failures(dt_s)
+            active = self.active_failures()
+            now = {(f.kind, f.thruster, f.start_s) for f in active}
+            started = [f for f in active
+                       if (f.kind, f.thruster, f.start_s) not in self._active_prev]
+            ended = [f for f in self.failures if (f.kind, f.thruster, f.start_s) in
+                     self._active_prev and (f.kind, f.thruster, f.start_s) not in now]
+            self._active_prev = now
+            lost, stuck, ignore = set(), set(), set()
+            factor = [1.0] * N_THRUSTERS
+            for f in active:
+                if f.kind == "lost":
+                    lost.add(f.thruster)
+                elif f.kind == "stuck":
+                    stuck.add(f.thruster)
+                elif f.kind == "reduced":
+                    factor[f.thruster] *= f.size
+                else:
+                    ignore.add(f.thruster)
+            for i in list(held):
+                if i not in ignore:
+                    del held[i]
+            taken = self._taken
+            if taken is None:                   # the commands of the last step, now a list
+                taken = self._taken = list(zip(*self._taken_src))
+            for i in ignore:
+                held.setdefault(i, taken[i])
+            active = tuple(active)
+        else:
+            # no failure scripted, drawn or active: nothing held, nothing lost, factor 1
+            held.clear()
+            taken = self._taken = None
+            self._taken_src = (self.cmd_thrust, self.cmd_alpha)
+            active, started, ended = (), [], []
+            lost = stuck = _NONE
+            factor = _ONES
+        p, loss = self.prop, self.loss
+        t_min, t_max, c_t, c_p = p.thrust_min_n, p.thrust_max_n, self._c_t, self._c_p
+        k_fwd, k_rev = loss.forward_factor, loss.reverse_factor
+        interaction, k_int = loss.interaction, loss.interaction_factor
+        rotatable = self.rotatable
+        cmd_thrust, cmd_alpha, ns, alphas = self.cmd_thrust, self.cmd_alpha, self.n, self.alpha
+        at_angle = self._at_angle
+        copysign, sqrt = math.copysign, math.sqrt
         dn = p.n_dot_max_rps2 * dt_s
         da = p.alpha_dot_max_rad_s * dt_s
+        ndn, nda = -dn, -da
         X = Y = N = 0.0
         thrust, power = [0.0] * N_THRUSTERS, [0.0] * N_THRUSTERS
+        # min(max(x, lo), hi) is written "lo if lo > x else x", then "hi if hi < x else x":
+        # the builtins' own comparisons, so the same float
         for i in range(N_THRUSTERS):
-            cmd_t, cmd_a = self._held.get(i, (self.cmd_thrust[i], self.cmd_alpha[i]))
-            self._taken[i] = (cmd_t, cmd_a)
+            if held and i in held:
+                cmd_t, cmd_a = held[i]
+            else:
+                cmd_t, cmd_a = cmd_thrust[i], cmd_alpha[i]
+            if taken is not None:
+                taken[i] = (cmd_t, cmd_a)
             if i in lost:
                 n_tgt = 0.0
             else:
-                cmd_t = min(max(cmd_t, p.thrust_min_n), p.thrust_max_n)
-                n_tgt = math.copysign(math.sqrt(abs(cmd_t) / self._c_t[i]), cmd_t)
-            n = self.n[i]
-            n += min(max(n_tgt - n, -dn), dn)
-            self.n[i] = n
-            if self.rotatable and i not in stuck:
-                a = self.alpha[i]
-                self.alpha[i] = ssa(a + min(max(ssa(cmd_a - a), -da), da))
-            a = self.alpha[i]
-            t_ow = self._c_t[i] * n * abs(n)
-            k = loss.forward_factor if t_ow >= 0.0 else loss.reverse_factor
-            if loss.interaction and t_ow != 0.0:
+                cmd_t = t_min if t_min > cmd_t else cmd_t
+                cmd_t = t_max if t_max < cmd_t else cmd_t
+                n_tgt = copysign(sqrt(abs(cmd_t) / c_t[i]), cmd_t)
+            n = ns[i]
+            d = n_tgt - n
+            d = ndn if ndn > d else d
+            n += dn if dn < d else d
+            ns[i] = n
+            if rotatable and i not in stuck:
+                a = alphas[i]
+                # ssa(a + min(max(ssa(cmd_a - a), -da), da))
+                d = (cmd_a - a + _PI) % _TWO_PI - _PI
+                d = nda if nda > d else d
+                d = da if da < d else d
+                alphas[i] = (a + d + _PI) % _TWO_PI - _PI
+            a = alphas[i]
+            g = at_angle[i]                   # [angle, cos, sin, arm, jet fwd in, jet rev in]
+            if a != g[0]:
+                c, s = math.cos(a), math.sin(a)
+                g = at_angle[i] = [a, c, s, self._lx[i] * s - self._ly[i] * c, None, None]
+            t_ow = c_t[i] * n * abs(n)
+            k = k_fwd if t_ow >= 0.0 else k_rev
+            if interaction and t_ow != 0.0:
                 # the jet leaves opposite to the thrust: thrust at a points the jet at a + pi
-                if in_sector(a if t_ow > 0.0 else a + math.pi, self.sectors[i]):
-                    k *= loss.interaction_factor
+                j = 4 if t_ow > 0.0 else 5
+                if g[j] is None:
+                    g[j] = in_sector(a if j == 4 else a + math.pi, self.sectors[i])
+                if g[j]:
+                    k *= k_int
             t_eff = 0.0 if i in lost else k * factor[i] * t_ow
             thrust[i] = t_eff
-            power[i] = self._c_p[i] * abs(n) ** 3
-            c, s = math.cos(a), math.sin(a)
-            X += c * t_eff
-            Y += s * t_eff
-            N += (geo.lx_m[i] * s - geo.ly_m[i] * c) * t_eff
+            power[i] = c_p[i] * abs(n) ** 3
+            X += g[1] * t_eff
+            Y += g[2] * t_eff
+            N += g[3] * t_eff
         self.t_s += dt_s
-        return ThrusterOutput((X, Y, N), tuple(thrust), tuple(self.n), tuple(self.alpha),
-                              tuple(power), tuple(active), started, ended)
+        return ThrusterOutput((X, Y, N), tuple(thrust), tuple(ns), tuple(alphas),
+                              tuple(power), active, started, ended)
 
 
 __all__ = ["Failure", "KINDS", "ThrusterModel", "ThrusterOutput", "command_from_wrench",
