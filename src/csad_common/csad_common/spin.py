@@ -9,6 +9,8 @@ import threading
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+from . import realtime
+
 PR_SET_PDEATHSIG = 1
 #: The process a node must not outlive (set by scripts/run_4corner.sh to its own pid).
 PARENT_ENV = "CSAD_PARENT_PID"
@@ -95,6 +97,7 @@ def run(node_factory, argv=None, *, executor=None) -> int:
         node = node_factory()
         ex = executor or make_executor()
         ex.add_node(node)
+        realtime.apply_from_env(node.get_name())   # CSAD_RT_*: off unless asked
         run_loop = getattr(node, "run", None)
         if callable(run_loop):
             code = run_loop(ex) or 0
