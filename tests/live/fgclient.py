@@ -98,10 +98,14 @@ class FoxgloveClient:
         self.data.setdefault(sid, [])
         return sid
 
-    def get_parameters(self, names, timeout_s=10.0):
+    def get_parameters(self, names, timeout_s=10.0, raw=False):
+        """{name: value} of the reply (``raw``: the reply's parameters as sent, with their
+        ``type`` hints)."""
         rid = f"get{next(self._ids)}"
         self.send(op="getParameters", parameterNames=list(names), id=rid)
         self.wait(lambda: rid in self.param_replies, timeout_s, f"parameterValues {rid}")
+        if raw:
+            return {p["name"]: p for p in self.param_replies[rid]}
         return {p["name"]: p.get("value") for p in self.param_replies[rid]}
 
     def set_parameters(self, params: dict, timeout_s=10.0):

@@ -1,5 +1,6 @@
 """The bridge against the running graph, through a WebSocket client speaking the Foxglove
 protocol as the app does (real rclpy, real DDS, the bridge started by ``ros2 run``)."""
+import array
 import signal
 import threading
 
@@ -7,6 +8,8 @@ import pytest
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterType
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.serialization import deserialize_message, serialize_message
 from std_srvs.srv import Trigger
 
@@ -25,13 +28,14 @@ from test_layout import _layout, _named
 pytestmark = pytest.mark.system
 
 
+#: the default profile: lab2, CSAD's six thrusters and the allocator
+PROFILE = "lab2"
+
+
 def _graph(seed=1):
-    # lab1 (the generalized force): with lab2's six thrusters the app's parameter reads time
-    # out (the bridge asks a node's empty-list parameters one by one, 2 s each; issue 14's
-    # note) and the run is flaky; the bridge's behaviour tested here does not depend on it
-    return build_graph("lab1", overrides={"controller": {"law": "l1", "handling": "mrs"},
-                                          "guidance": {"size_m": 0.5},
-                                          "plant": {"seed": seed}})
+    return build_graph(PROFILE, overrides={"controller": {"law": "l1", "handling": "mrs"},
+                                           "guidance": {"size_m": 0.5},
+                                           "plant": {"seed": seed}})
 
 
 def _stamp_ns(h):
@@ -59,7 +63,8 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
     est.pub_est.publish = record
     bridge = BridgeProcess()
     graph = SteppingGraph(nodes).start()
-    probe = rclpy.create_node("probe")
+    # the test's own reader of the graph: no parameter services (the bridge does not ask it)
+    probe = rclpy.create_node("probe", start_parameter_services=False)
     client = None
     try:
         client = FoxgloveClient(bridge.port)
@@ -129,9 +134,50 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
 
         # parameters: read, switch the law, see it on /diagnostics
         assert client.get_parameters(["/csad/controller.law"]) == {"/csad/controller.law": "l1"}
-        every = client.get_parameters([])
-        assert every["/csad/controller.law"] == "l1"
-        assert any(k.startswith("/csad/plant.") for k in every) and len(every) > 50
+        # every parameter of every node, in one read: a node's empty lists (declared with a
+        # type and no value, which rclpy's get_parameters refuses to name) as empty arrays of
+        # their type, every node answering (no status: no node timed out or was skipped)
+        n_status = len(client.statuses)
+        every = client.get_parameters([], raw=True)
+        assert every["/csad/controller.law"]["value"] == "l1"
+        for name, node in nodes.items():
+            fq = node.get_fully_qualified_name()
+            mine = {k[len(fq) + 1:]: v.get("value") for k, v in every.items()
+                    if k.startswith(fq + ".")}
+            declared = node.list_parameters([], 0).names
+            assert set(mine) == set(declared), name
+            for param in declared:                   # the values the node holds
+                try:
+                    want = node.get_parameter(param).value
+                except ParameterUninitializedException:
+                    want = []                        # an empty list
+                want = list(want) if isinstance(want, (list, tuple, array.array)) else want
+                assert mine[param] == want, (name, param)
+        empty = {k: v for k, v in every.items() if v.get("value") == []}
+        assert empty, "lab2 declares empty lists (fault scripts): none came back"
+        for k, v in empty.items():
+            node_name, param = core.split_name(k)
+            node = next(n for n in nodes.values() if n.get_fully_qualified_name() == node_name)
+            assert node.describe_parameter(param).type == ParameterType.PARAMETER_DOUBLE_ARRAY
+            assert v["type"] == "float64_array", (k, v)
+        assert every["/csad/controller.nominal.gamma2"]["type"] == "float64_array"
+        client.pump(0.5)
+        assert client.statuses[n_status:] == []
+        every = {k: v.get("value") for k, v in every.items()}
+        # a node that never answers (never spun) costs only its own values, named in a status
+        mute = rclpy.create_node("mute")
+        try:
+            n_status = len(client.statuses)
+            for _ in range(5):                       # until the bridge has discovered /mute
+                again = client.get_parameters([], timeout_s=30.0)
+                client.pump(0.5)
+                if len(client.statuses) > n_status:
+                    break
+            assert [s["message"] for s in client.statuses[n_status:]] == [
+                "/mute did not answer within 5 s"]
+            assert again == every
+        finally:
+            mute.destroy_node()
         diag = client.subscribe("/diagnostics")
         client.wait(lambda: "l1" in _controller_laws(client, diag), 30, "law l1 on /diagnostics")
         assert client.set_parameters({"/csad/controller.law": "npnv"}) == \
@@ -309,8 +355,9 @@ def test_bridge_killed_and_restarted_during_a_run_costs_the_run_nothing(ros):
     for n in nodes.values():
         ex.remove_node(n)
         n.destroy_node()
-    r = twin.run("lab1", law="l1", handling="mrs", seed=7,     # the profile of _graph
+    r = twin.run(PROFILE, law="l1", handling="mrs", seed=7,
                  overrides={"guidance": {"size_m": 0.5}})
+    assert r.completed
     assert [round(t * 100) for t in live["leg_switch_s"]] == r.leg_switch_steps
     for k in ("iae", "iaew", "iadc", "energy"):
         assert live["metrics"]["total"][k] == pytest.approx(r.metrics["total"][k], rel=1e-6)

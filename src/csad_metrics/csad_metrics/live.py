@@ -185,10 +185,17 @@ class Gateway:
             item.all_started()
 
     def nodes(self):
+        """The graph's nodes that offer the parameter services (but the bridge's own)."""
         out = []
         for name, ns in self.node.get_node_names_and_namespaces():
             fq = ns.rstrip("/") + "/" + name
-            if fq not in self.own and not name.startswith("_"):
+            if fq in self.own or name.startswith("_"):
+                continue
+            try:
+                services = self.node.get_service_names_and_types_by_node(name, ns)
+            except Exception:  # noqa: BLE001 - a node gone since the list: not asked
+                continue
+            if any(s == f"{fq}/list_parameters" for s, _types in services):
                 out.append(fq)
         return sorted(set(out))
 
