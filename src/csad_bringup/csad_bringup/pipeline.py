@@ -283,6 +283,9 @@ def describe(profile: str = "lab2", *, mode: str = "lockstep", law: str | None =
                   **({"seed": int(seed)} if seed is not None else {}),
                   **({"node.lockstep_wait": "every_step"} if feedback == "truth" else {}),
                   "node.wait_ready": ",".join(ready)},
+        # the plant here is the simulator: it reads thrusters/command only, so no per-thruster
+        # Wrench topics (the lab's drivers'; the same numbers are on thrusters/command)
+        "allocator": {"node.per_thruster_topics": False},
     }
     specs = []
     for name in START_ORDER:

@@ -12,19 +12,25 @@
 from __future__ import annotations
 
 import math
+from array import array
 
 from sensor_msgs.msg import JointState
 
 from .config import NAMES
 
 
-def command_msg(alpha_rad, thrust_n, stamp) -> JointState:
-    m = JointState()
+def command_msg(alpha_rad, thrust_n, stamp, into: JointState | None = None) -> JointState:
+    """The ``thrusters/command`` message; ``into``, one made here before, is refilled (stamp
+    and values; its frame and joint names stay): the allocator node builds it once."""
+    if into is None:
+        m = JointState()
+        m.header.frame_id = "base_link_frd"
+        m.name = list(NAMES)
+    else:
+        m = into
     m.header.stamp = stamp
-    m.header.frame_id = "base_link_frd"
-    m.name = list(NAMES)
-    m.position = [float(a) for a in alpha_rad]
-    m.effort = [float(t) for t in thrust_n]
+    m.position = array("d", alpha_rad)
+    m.effort = array("d", thrust_n)
     return m
 
 

@@ -14,7 +14,11 @@ force with
   the lab's drivers in their own namespace, remap, e.g.
   ``-r thruster/bow_center/command:=/drillship/thruster/bow_center/command`` (one per
   thruster) or run the allocator in that namespace (``-r __ns:=/drillship``) and remap
-  ``control/tau``.
+  ``control/tau``. Only with ``node.per_thruster_topics`` (default true: the lab's drivers
+  listen there); off, these six publishers are not created. The pipeline turns it off
+  wherever the plant is the simulator (every profile it runs): the simulated plant reads
+  ``thrusters/command`` only, which carries the same numbers (the Wrench is
+  command (cos alpha, sin alpha) of its joint).
 - ``thrusters/command`` (sensor_msgs/JointState, same stamp as the force): all six commands in
   one stamped message (``csad_thrusters.msgs``: position = azimuth, effort = thrust), for a
   lockstep plant and the bags; published after the six Wrenches;
@@ -27,6 +31,7 @@ Parameters: every field of ``AllocatorConfig`` (``method``, ``saturation``, ``we
 ``failed``, ...), changeable while it runs; a bad value is refused with the reason. A
 thruster is also taken out when a ``csad/thrusters`` status on ``/diagnostics`` (the plant's)
 lists it under ``failed`` (``node.follow_diagnostics``), and put back when it no longer does.
+The messages are built once and refilled for every answer (the stamp, the values).
 Stamps: ``csad_common.stamps`` (a force stamped more than ``node.max_future_s`` ahead of the
 node's clock is refused and counted); non-finite forces are refused and counted.
 """
@@ -42,7 +47,7 @@ from sensor_msgs.msg import JointState
 
 from csad_common import diagnostics as dg
 from csad_common import stamps
-from csad_common.msgs import stamp_to_ns, wrench_msg, wrench_to_tau
+from csad_common.msgs import BODY, stamp_to_ns, wrench_to_tau
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG
 from csad_common.ready import ReadyAnnouncer
@@ -83,16 +88,25 @@ class AllocatorNodeConfig:
                                 hi=10.0)
     follow_diagnostics: bool = param(True, "take out the thrusters a csad/thrusters status on "
                                      "/diagnostics lists as failed")
+    per_thruster_topics: bool = param(True, "publish one geometry_msgs/Wrench per thruster on "
+                                      "thruster/<name>/command (the lab's drivers listen "
+                                      "there); off, only thrusters/command carries the "
+                                      "commands (a simulated plant reads nothing else); fixed "
+                                      "at start")
 
 
 class AllocatorNode(Node):
     def __init__(self, **kwargs):
         super().__init__("allocator", **kwargs)
         self.params = ConfigParameters(self, AllocatorConfig, on_change=self._on_change)
-        self.node_params = ConfigParameters(self, AllocatorNodeConfig, prefix="node.")
+        self.node_params = ConfigParameters(self, AllocatorNodeConfig, prefix="node.",
+                                            on_change=self._on_node_change,
+                                            read_only=("per_thruster_topics",))
+        self._max_future_ns = stamps.s_to_ns(self.node_params.config.max_future_s)
         self.reported_failed: tuple = ()
         self.core = Allocator(self._effective(self.params.config))
-        self.pub_cmd = [self.create_publisher(Wrench, command_topic(n), DATA) for n in NAMES]
+        self.pub_cmd = ([self.create_publisher(Wrench, command_topic(n), DATA) for n in NAMES]
+                        if self.node_params.config.per_thruster_topics else [])
         self.pub_js = self.create_publisher(JointState, "thrusters/command", DATA)
         self.pub_att = self.create_publisher(WrenchStamped, "control/tau_attained", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
@@ -107,8 +121,16 @@ class AllocatorNode(Node):
         self.max_residual = 0.0
         self.last_refusal = ""
         self.create_timer(self.node_params.config.diagnostics_period_s, self._diagnostics)
+        self._clock = self.get_clock()
+        # the answers, built once (frames and joint names never change), refilled per force
+        self._msg_w = Wrench()
+        self._msg_js = command_msg((0.0,) * N_THRUSTERS, (0.0,) * N_THRUSTERS,
+                                   self._clock.now().to_msg())
+        self._msg_att = WrenchStamped()
+        self._msg_att.header.frame_id = BODY
         c = self.core.config
-        self.get_logger().info(f"allocator ready: {c.method}, failed {list(c.failed)}")
+        self.get_logger().info(f"allocator ready: {c.method}, failed {list(c.failed)}"
+                               + ("" if self.pub_cmd else "; no per-thruster topics"))
 
     # ---------------------------------------------------------------- configuration
     def _effective(self, cfg: AllocatorConfig) -> AllocatorConfig:
@@ -125,6 +147,9 @@ class AllocatorNode(Node):
     def _on_change(self, new, old):
         self._rebuild(new)
 
+    def _on_node_change(self, new, old):
+        self._max_future_ns = stamps.s_to_ns(new.max_future_s)
+
     def _on_diagnostics(self, msg: DiagnosticArray):
         if not self.node_params.config.follow_diagnostics:
             return
@@ -138,31 +163,38 @@ class AllocatorNode(Node):
 
     # ---------------------------------------------------------------- the answer
     def _on_tau(self, msg: WrenchStamped):
-        ns = stamp_to_ns(msg.header.stamp)
-        now = self.get_clock().now().nanoseconds
-        tol = stamps.s_to_ns(self.node_params.config.max_future_s)
-        if stamps.check_stamp(ns, now, max_future_ns=tol) == stamps.FUTURE:
+        stamp = msg.header.stamp
+        ns = stamp_to_ns(stamp)
+        now = self._clock.now().nanoseconds
+        if stamps.check_stamp(ns, now, max_future_ns=self._max_future_ns) == stamps.FUTURE:
             self.counts["refused_future"] += 1
             self.last_refusal = f"force stamped {stamps.ns_to_s(ns - now):.3f} s ahead of the clock"
             return
         tau = wrench_to_tau(msg)
-        if not all(math.isfinite(x) for x in tau):
+        if not all(map(math.isfinite, tau)):
             self.counts["refused_nonfinite"] += 1
             self.last_refusal = f"non-finite force {tau} refused"
             return
         a = self.core.allocate(tau)
-        for i, pub in enumerate(self.pub_cmd):
-            w = Wrench()
-            w.force.x = a.command_n[i] * math.cos(a.alpha_rad[i])
-            w.force.y = a.command_n[i] * math.sin(a.alpha_rad[i])
-            pub.publish(w)
-        self.pub_js.publish(command_msg(a.alpha_rad, a.command_n, msg.header.stamp))
-        self.pub_att.publish(wrench_msg(a.tau_attained, msg.header.stamp))
+        if self.pub_cmd:
+            w, cos, sin = self._msg_w, math.cos, math.sin
+            for pub, f, al in zip(self.pub_cmd, a.command_n, a.alpha_rad):
+                w.force.x = f * cos(al)
+                w.force.y = f * sin(al)
+                pub.publish(w)
+        self.pub_js.publish(command_msg(a.alpha_rad, a.command_n, stamp, into=self._msg_js))
+        att = self._msg_att
+        att.header.stamp = stamp
+        f = att.wrench.force
+        f.x, f.y = a.tau_attained[0], a.tau_attained[1]
+        att.wrench.torque.z = a.tau_attained[2]
+        self.pub_att.publish(att)
         self.counts["allocations"] += 1
-        for i, s in enumerate(a.saturated):
-            self.saturated[i] += int(s)
-        self.last_residual = a.residual
-        self.max_residual = max(self.max_residual, math.sqrt(sum(r * r for r in a.residual)))
+        if True in a.saturated:
+            for i, s in enumerate(a.saturated):
+                self.saturated[i] += int(s)
+        r0, r1, r2 = self.last_residual = a.residual
+        self.max_residual = max(self.max_residual, math.sqrt(r0 * r0 + r1 * r1 + r2 * r2))
 
     def _diagnostics(self):
         n = max(self.counts["allocations"], 1)
