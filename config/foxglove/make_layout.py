@@ -1,8 +1,14 @@
 """Writes config/foxglove/csad_dp.json, the Foxglove layout of csad-dp (the app's layout
-format: configById + layout tree + userNodes). Run: python config/foxglove/make_layout.py"""
+format: configById + layout tree + userNodes). Run (in a shell that sourced .csad_env.sh):
+python config/foxglove/make_layout.py"""
 import json
 from pathlib import Path
+
+from csad_thrusters.config import NAMES
+
 NS = "/csad"
+#: CSAD's six thrusters, in the order of the JointState arrays
+THRUSTERS = NAMES
 ERR = "/studio_script/csad/pose_errors"
 script = r'''// Pose errors of the estimate against the 4-corner target (map_ned): x, y in m, heading in deg.
 // Runs in the app, on live data and on a recorded bag alike.
@@ -83,27 +89,38 @@ cfg = {
                             "size": 10, "divisions": 20, "lineWidth": 1, "color": "#248eff50",
                             "position": [0, 0, 0], "rotation": [0, 0, 0], "order": 1}},
         "publish": {"type": "point"},
-        "imageMode": {},
     },
     "Plot!csad_pose_errors": plot("Pose errors (estimate - target) and the scaled error e", [
         series(f"{ERR}.x_m", "x error (m)"), series(f"{ERR}.y_m", "y error (m)"),
         series(f"{ERR}.psi_deg", "heading error (deg)"),
         series(f"{NS}/metrics.data[0]", "e (scaled)")]),
-    "Plot!csad_forces": plot("Generalized forces: desired (law) and applied (after MRS)", [
+    "Plot!csad_forces": plot("Generalized forces: desired (law), applied (after MRS), attained "
+                             "(what the thrusters gave)", [
         series(f"{NS}/control/tau_desired.wrench.force.x", "X desired (N)"),
         series(f"{NS}/control/tau.wrench.force.x", "X applied (N)"),
+        series(f"{NS}/control/tau_attained.wrench.force.x", "X attained (N)"),
         series(f"{NS}/control/tau_desired.wrench.force.y", "Y desired (N)"),
         series(f"{NS}/control/tau.wrench.force.y", "Y applied (N)"),
+        series(f"{NS}/control/tau_attained.wrench.force.y", "Y attained (N)"),
         series(f"{NS}/control/tau_desired.wrench.torque.z", "N desired (N m)"),
-        series(f"{NS}/control/tau.wrench.torque.z", "N applied (N m)")]),
+        series(f"{NS}/control/tau.wrench.torque.z", "N applied (N m)"),
+        series(f"{NS}/control/tau_attained.wrench.torque.z", "N attained (N m)")]),
+    # the six in one message each (JointState, effort = thrust): the allocator's command and
+    # what the plant's thrusters give (not the per-thruster Wrench topics, which a simulated
+    # run may not publish)
+    "Plot!csad_thrust_command": plot("Thrust commanded per thruster (N), thrusters/command", [
+        series(f"{NS}/thrusters/command.effort[{i}]", f"{i + 1} {name}")
+        for i, name in enumerate(THRUSTERS)]),
+    "Plot!csad_thrust_state": plot("Thrust given per thruster (N), state/thrusters", [
+        series(f"{NS}/state/thrusters.effort[{i}]", f"{i + 1} {name}")
+        for i, name in enumerate(THRUSTERS)]),
     "Plot!csad_metrics": plot("Metrics (IAE, IAEW, IADC, energy)", [
         series(f"{NS}/metrics.data[1]", "IAE"), series(f"{NS}/metrics.data[2]", "IAEW"),
         series(f"{NS}/metrics.data[3]", "IADC"), series(f"{NS}/metrics.data[4]", "energy (J)")]),
     "DiagnosticSummary!csad_diag": {"foxglovePanelTitle": "Diagnostics", "minLevel": 0,
                                     "pinnedIds": [], "hardwareIdFilter": "",
                                     "topicToRender": "/diagnostics", "sortByLevel": True},
-    "Parameters!csad_params": {"foxglovePanelTitle": "Parameters (e.g. /csad/controller.law)",
-                               "title": "Parameters"},
+    "Parameters!csad_params": {"foxglovePanelTitle": "Parameters (e.g. /csad/controller.law)"},
     "CallService!csad_start": {"foxglovePanelTitle": "guidance start",
                                "serviceName": "/csad/guidance/start", "requestPayload": "{}",
                                "layout": "vertical", "buttonText": "start"},
@@ -122,10 +139,14 @@ layout = {
     "first": {"direction": "column", "splitPercentage": 80, "first": "3D!csad_map",
               "second": services},
     "second": {"direction": "column", "splitPercentage": 70,
-               "first": {"direction": "column", "splitPercentage": 33,
-                         "first": "Plot!csad_pose_errors",
-                         "second": {"direction": "column", "first": "Plot!csad_forces",
-                                    "second": "Plot!csad_metrics"}},
+               "first": {"direction": "column", "splitPercentage": 40,
+                         "first": {"direction": "column", "first": "Plot!csad_pose_errors",
+                                   "second": "Plot!csad_forces"},
+                         "second": {"direction": "column", "splitPercentage": 34,
+                                    "first": "Plot!csad_metrics",
+                                    "second": {"direction": "row",
+                                               "first": "Plot!csad_thrust_command",
+                                               "second": "Plot!csad_thrust_state"}}},
                "second": {"direction": "row", "first": "DiagnosticSummary!csad_diag",
                           "second": "Parameters!csad_params"}},
 }

@@ -106,6 +106,69 @@ def test_layout_is_the_apps_format_and_lays_out_every_panel():
     assert three["followTf"] == "map_ned" and core.SCENE_TOPIC in three["topics"]
 
 
+#: The app's panel types (the layout's "Type!id" ids) and the SDK's model of each one's settings
+#: (foxglove.layouts, generated from the app's layout schema; its version is in the module's
+#: header): a key the schema does not know is one the app ignores or refuses.
+def _schema_keys(name):
+    import dataclasses
+
+    import foxglove.layouts as fl
+    cls = getattr(fl, name)
+    required = {f.name: "" for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING}
+    # the model's own field -> JSON key table (a private method; the test's only use of it)
+    return set(cls(**required)._to_dict())
+
+
+#: keys of the app's own in a panel's settings (the title set in the app), beside the schema's
+APP_KEYS = {"foxglovePanelTitle"}
+
+
+@pytest.mark.core
+def test_every_setting_of_every_panel_is_one_the_apps_layout_schema_knows():
+    doc = _layout()
+    checked = set()
+
+    def known(where, got: dict, model: str):
+        extra = set(got) - _schema_keys(model) - APP_KEYS
+        assert not extra, f"{where}: {sorted(extra)} not in the app's {model}"
+        checked.add(model)
+    for pid, cfg in doc["configById"].items():
+        kind = pid.split("!")[0]
+        if kind == "3D":
+            known(pid, cfg, "ThreeDeeConfig")
+            known(f"{pid} camera", cfg["cameraState"], "ThreeDeeCameraState")
+            known(f"{pid} scene", cfg["scene"], "BaseRendererSceneSettings")
+            known(f"{pid} transforms", cfg["transforms"], "BaseRendererTransforms")
+            known(f"{pid} publish", cfg["publish"], "ThreeDeePublishSettings")
+            for lid, layer in cfg["layers"].items():
+                assert layer["layerId"] == "foxglove.Grid", lid
+                known(f"{pid} layer {lid}", layer, "BaseRendererGridLayerSettings")
+            for topic, settings in cfg["topics"].items():
+                model = "BaseRendererSceneUpdateTopicSettings" if topic == core.SCENE_TOPIC \
+                    else "BaseRendererPoseTopicSettings"
+                known(f"{pid} {topic}", settings, model)
+        elif kind == "Plot":
+            known(pid, cfg, "PlotConfig")
+            for s in cfg["paths"]:
+                known(f"{pid} {s['value']}", s, "PlotSeries")
+        elif kind == "DiagnosticSummary":
+            known(pid, cfg, "DiagnosticsSummaryConfig")
+        elif kind == "CallService":
+            known(pid, cfg, "ServiceCallConfig")
+        elif kind == "Parameters":                      # no settings but its title
+            assert set(cfg) <= APP_KEYS, pid
+        else:
+            raise AssertionError(f"{pid}: a panel type this test does not know")
+    for node in doc["userNodes"].values():
+        known("user script", node, "UserScript")
+    assert {"ThreeDeeConfig", "PlotConfig", "PlotSeries", "DiagnosticsSummaryConfig",
+            "ServiceCallConfig", "UserScript"} <= checked
+    # the check can fail
+    with pytest.raises(AssertionError, match="not in the app's PlotSeries"):
+        known("a typo", {"value": "/a.b", "timestampMetod": "receiveTime"}, "PlotSeries")
+
+
 #: What the 3D panel's per-topic settings may say of a pose-like ROS topic ("type": how a pose
 #: is drawn), and the ROS types those settings apply to (their own, not the app's, list: what
 #: the app does with them is unproven here, no GUI).
@@ -165,8 +228,12 @@ def test_every_topic_the_layout_names_is_in_a_default_runs_bag(ros, tmp_path):
     assert _field_type_ok("std_msgs/msg/Float64MultiArray", ["data[3]"])
     named, scripts = _named(_layout())
     for want in ("/csad/state/estimate", "/csad/guidance/target", "/csad/control/tau",
-                 "/csad/control/tau_desired", "/csad/metrics", "/diagnostics"):
+                 "/csad/control/tau_desired", "/csad/control/tau_attained", "/csad/metrics",
+                 "/diagnostics", "/csad/thrusters/command", "/csad/state/thrusters"):
         assert want in named, f"the layout shows nothing of {want}"
+    # the thrusters from the six-in-one topics: a simulated run may not publish the
+    # per-thruster thruster/<name>/command Wrench topics
+    assert not [t for t in named if "/thruster/" in t]
     three = _layout()["configById"]["3D!csad_map"]["topics"]
     for topic, settings in three.items():
         if "type" in settings:                         # drawn as a pose: a pose-like type
