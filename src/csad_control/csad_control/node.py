@@ -43,15 +43,15 @@ from rclpy.node import Node
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
+from csad_common import fastsub
 from csad_common import stamps
-from csad_common.msgs import (LOST_VARIANCE, finite, odom_to_state, stamp_to_ns, stamp_to_s,
-                              target_from_msg, target_msg, wrench_msg, wrench_to_tau,
-                              ns_to_stamp)
+from csad_common.msgs import LOST_VARIANCE, finite, wrench_msg
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, REALTIME_INPUT
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
+from csad_model.timebase import join_ns, split_ns
 
 from .config import ControlConfig
 from .core import Controller, ControllerError, EstimateState, Target
@@ -105,12 +105,13 @@ class ControllerNode(Node):
         # small depth, so best-effort and reliable publishers both connect and nothing waits
         self.lockstep = bool(self.get_parameter("use_sim_time").value)
         qos_in = DATA if self.lockstep else REALTIME_INPUT
+        # raw: the callbacks take the CDR bytes and decode them (csad_common.fastsub)
         self.sub_est = self.create_subscription(Odometry, "state/estimate", self._on_estimate,
-                                                qos_in)
+                                                qos_in, raw=True)
         self.sub_tgt = self.create_subscription(MultiDOFJointTrajectory, "guidance/target",
-                                                self._on_target, qos_in)
+                                                self._on_target, qos_in, raw=True)
         self.sub_att = self.create_subscription(WrenchStamped, "control/tau_attained",
-                                                self._on_attained, qos_in)
+                                                self._on_attained, qos_in, raw=True)
         self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt])
         self.estimates: OrderedDict[int, Estimate] = OrderedDict()
         self.targets: OrderedDict[int, Target] = OrderedDict()
@@ -119,7 +120,10 @@ class ControllerNode(Node):
         self.answered_ns = -1
         self.held_ns: int | None = None           # a pair waiting for the attained force
         self._node_counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
-                             "refused_future": 0, "attained_timeouts": 0}
+                             "refused_future": 0, "attained_timeouts": 0,
+                             "refused_undecodable": 0}
+        self._undecodable_reported = 0
+        self.last_undecodable = ""
         self._future_reported = 0
         self.last_future = ""
         self._wall = Clock(clock_type=ClockType.STEADY_TIME)
@@ -150,9 +154,18 @@ class ControllerNode(Node):
         self.get_logger().info(f"now {new.law} with {new.handling}")
 
     # ------------------------------------------------------------------ inputs
-    def _on_estimate(self, msg: Odometry):
-        eta, nu, var = odom_to_state(msg)
-        ns = stamp_to_ns(msg.header.stamp)
+    def _undecodable(self, what: str, exc) -> None:
+        self._node_counts["refused_undecodable"] += 1
+        self.last_undecodable = f"{what}: {exc}"
+
+    def _on_estimate(self, msg):
+        try:
+            f = fastsub.odometry(msg)            # CDR bytes (raw) or an Odometry
+        except fastsub.CdrError as exc:
+            self._undecodable("estimate", exc)
+            return
+        eta, nu, var = fastsub.odom_state(f)
+        ns = join_ns(f.sec, f.nanosec)
         if not finite(eta, nu):
             self._node_counts["refused_nonfinite"] += 1
             return
@@ -165,28 +178,38 @@ class ControllerNode(Node):
         self._trim(self.estimates)
         self._try(ns)
 
-    def _on_target(self, msg: MultiDOFJointTrajectory):
+    def _on_target(self, msg):
         try:
-            eta, deta, ddeta, _leg, _done = target_from_msg(msg)
+            f = fastsub.trajectory(msg)
+        except fastsub.CdrError as exc:
+            self._undecodable("target", exc)
+            return
+        try:
+            eta, deta, ddeta, _leg, _done = fastsub.target_state(f)
         except (IndexError, AttributeError):
             self._node_counts["refused_nonfinite"] += 1
             return
         if not finite(eta, deta, ddeta):
             self._node_counts["refused_nonfinite"] += 1
             return
-        ns = stamp_to_ns(msg.header.stamp)
+        ns = join_ns(f.sec, f.nanosec)
         if self._from_future(ns):
             return
         self.targets[ns] = Target(eta, deta, ddeta)
         self._trim(self.targets)
         self._try(ns)
 
-    def _on_attained(self, msg: WrenchStamped):
-        tau = wrench_to_tau(msg)
+    def _on_attained(self, msg):
+        try:
+            w = fastsub.wrench_stamped(msg)
+        except fastsub.CdrError as exc:
+            self._undecodable("attained force", exc)
+            return
+        tau = (w.force[0], w.force[1], w.torque[2])
         if not finite(tau):
             self._node_counts["refused_nonfinite"] += 1
             return
-        self.core.set_attained(tau, stamp_to_s(msg.header.stamp))
+        self.core.set_attained(tau, stamps.ns_to_s(join_ns(w.sec, w.nanosec)))
         if self.held_ns is not None and not self.core.attained_pending():
             self._release()
 
@@ -239,17 +262,18 @@ class ControllerNode(Node):
         for d in (self.estimates, self.targets):
             for old in [k for k in d if k < ns]:
                 del d[old]
-        stamp = ns_to_stamp(ns)
+        sec, nsec = split_ns(ns)
         self.last_eta, self.last_nu, self.last_est_ns = est.eta_ned, est.nu_body, ns
         out = self.core.command(stamps.ns_to_s(ns), est.eta_ned, est.nu_body, target,
                                 estimate=est.state)
         self.answered_ns = ns
         self._node_counts["answers"] += 1
-        self.pub_tau.publish(wrench_msg(out.tau_applied, stamp))
-        self.pub_taud.publish(wrench_msg(out.tau_desired, stamp))
+        # pre-serialized (csad_common.fastsub: the bytes of msgs.wrench_msg / target_msg)
+        self.pub_tau.publish(fastsub.wrench_cdr(out.tau_applied, sec, nsec))
+        self.pub_taud.publish(fastsub.wrench_cdr(out.tau_desired, sec, nsec))
         if out.reference is not None:
-            self.pub_ref.publish(target_msg(out.reference, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
-                                            stamp, "reference"))
+            self.pub_ref.publish(fastsub.target_cdr(out.reference, (0.0, 0.0, 0.0),
+                                                    (0.0, 0.0, 0.0), sec, nsec, "reference"))
 
     def _on_watchdog(self):
         now = self.get_clock().now()
@@ -296,6 +320,10 @@ class ControllerNode(Node):
         self._future_reported = self._node_counts["refused_future"]
         if fut:
             notes.append(f"{fut} stamp(s) ahead of the clock refused ({self.last_future})")
+        bad = self._node_counts["refused_undecodable"] - self._undecodable_reported
+        self._undecodable_reported = self._node_counts["refused_undecodable"]
+        if bad:
+            notes.append(f"{bad} undecodable message(s) refused ({self.last_undecodable})")
         if notes and level == dg.OK:
             level = dg.WARN
         msg = "; ".join([reason or f"{d['law']} with {d['handling']}"] + notes)

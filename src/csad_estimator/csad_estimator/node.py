@@ -38,14 +38,15 @@ from nav_msgs.msg import Odometry
 from rclpy.node import Node
 
 from csad_common import diagnostics as dg
-from csad_common.msgs import (LOST_VARIANCE, WORLD, odom_msg, s_to_stamp, stamp_to_ns,
-                              wrench_to_tau)
+from csad_common import fastsub
+from csad_common.msgs import LOST_VARIANCE, WORLD
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, REALTIME_INPUT
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, OLD, check_stamp, ns_to_s, s_to_ns
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
+from csad_model.timebase import join_ns, split_ns
 
 from .config import EstimatorConfig
 from .core import SEVERITY, make_estimator
@@ -67,8 +68,9 @@ class EstimatorNodeConfig:
                              lo=0.001, hi=3600.0)
 
 
-def msg_ns(msg) -> int:
-    return stamp_to_ns(msg.header.stamp)
+def msg_ns(pose) -> int:
+    """The stamp (ns) of a decoded pose (``csad_common.cdr.PoseStampedFields``)."""
+    return join_ns(pose.sec, pose.nanosec)
 
 
 class EstimatorNode(Node):
@@ -81,15 +83,17 @@ class EstimatorNode(Node):
         qos_in = DATA if self.sim else REALTIME_INPUT
         self.pub_est = self.create_publisher(Odometry, "state/estimate", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        # raw: the callbacks take the CDR bytes and decode them (csad_common.fastsub)
         self.sub_pose = self.create_subscription(PoseStamped, "qualisys/pose", self._on_pose,
-                                                 qos_in)
+                                                 qos_in, raw=True)
         self.sub_tau = self.create_subscription(WrenchStamped, "control/tau", self._on_tau,
-                                                qos_in)
+                                                qos_in, raw=True)
         # the observer uses the applied force from the first sample on; the thesis filter not
         self.ready = ReadyAnnouncer(self, [self.sub_pose] + (
             [self.sub_tau] if self.params.config.kind == "observer" else []))
         self.refused_frame = 0
         self.refused_future = 0
+        self.refused_undecodable = 0
         self.dropped_old = 0
         self._dropped_reported = 0
         self.clock_jumps = 0
@@ -97,7 +101,7 @@ class EstimatorNode(Node):
         self._warned_rate = ""
         self._tau_gated = self.sim and self.params.config.kind == "observer"
         self._taus: OrderedDict = OrderedDict()      # stamp (ns) -> force, lockstep observer
-        self._pending: PoseStamped | None = None
+        self._pending = None                           # a decoded pose (PoseStampedFields)
         self._last_pub_ns: int | None = None
         sim = self.sim
         period = min(self.params.config.silence_s / 2.0, 0.1)
@@ -125,11 +129,16 @@ class EstimatorNode(Node):
     # of a later stamp, releases it with the force known then. In real time the latest force is
     # used: the stream does not wait.
     def _on_tau(self, msg):
-        tau = wrench_to_tau(msg)
+        try:
+            w = fastsub.wrench_stamped(msg)      # CDR bytes (raw) or a WrenchStamped
+        except fastsub.CdrError:
+            self.refused_undecodable += 1
+            return
+        tau = (w.force[0], w.force[1], w.torque[2])
         if not self._tau_gated:
             self.core.set_applied_force(tau)     # refuses non-finite, clamps
             return
-        ns = stamp_to_ns(msg.header.stamp)
+        ns = join_ns(w.sec, w.nanosec)
         self._taus[ns] = tau
         while len(self._taus) > 64:
             self._taus.popitem(last=False)
@@ -146,11 +155,16 @@ class EstimatorNode(Node):
             self.core.set_applied_force(tau)
         self._estimate_pose(msg)
 
-    def _on_pose(self, msg: PoseStamped):
-        if msg.header.frame_id not in (WORLD, ""):
+    def _on_pose(self, data):
+        try:
+            msg = fastsub.pose_stamped(data)     # CDR bytes (raw) or a PoseStamped
+        except fastsub.CdrError:
+            self.refused_undecodable += 1
+            return
+        if msg.frame_id not in (WORLD, ""):
             self.refused_frame += 1
             return
-        ns = stamp_to_ns(msg.header.stamp)
+        ns = msg_ns(msg)
         cfg = self.node_params.config
         verdict = check_stamp(ns, self.get_clock().now().nanoseconds,
                               max_future_ns=s_to_ns(cfg.max_future_s),
@@ -172,7 +186,7 @@ class EstimatorNode(Node):
                 self.core.set_applied_force(tau)
         self._estimate_pose(msg)
 
-    def _estimate_pose(self, msg: PoseStamped):
+    def _estimate_pose(self, msg):
         cfg = self.node_params.config
         ns = msg_ns(msg)
         t = ns_to_s(ns)
@@ -183,8 +197,8 @@ class EstimatorNode(Node):
             self.clock_jumps += 1
             self.core.reset()
             self.core.counters.resets += 1
-        p, o = msg.pose.position, msg.pose.orientation
-        est = self.core.step_pose(t, p.x, p.y, o.x, o.y, o.z, o.w)
+        (x, y, _z), (qx, qy, qz, qw) = msg.position, msg.orientation
+        est = self.core.step_pose(t, x, y, qx, qy, qz, qw)
         if self.core.rate_warning != self._warned_rate:
             self._warned_rate = self.core.rate_warning
             if self._warned_rate:
@@ -192,27 +206,30 @@ class EstimatorNode(Node):
         if not est.answered:
             return
         self._last_pub_ns = ns
-        self._publish(est, msg.header.stamp)
+        self._publish(est, msg.sec, msg.nanosec)     # the input's stamp as it came
 
-    def _publish(self, est, stamp):
+    def _publish(self, est, sec: int, nanosec: int):
         pv, tv = self.core.variances(est, LOST_VARIANCE)
-        self.pub_est.publish(odom_msg(est.eta_ned, est.nu_body, stamp, pv, tv))
+        # pre-serialized: the bytes of msgs.odom_msg (csad_common.fastsub)
+        self.pub_est.publish(fastsub.odom_cdr(est.eta_ned, est.nu_body, sec, nanosec, pv, tv))
         self.published += 1
 
     def _on_watchdog(self):
         now = self.get_clock().now()
         est = self.core.tick(ns_to_s(now.nanoseconds))
         if est is not None:
-            self._publish(est, s_to_stamp(est.t_s))
+            self._publish(est, *split_ns(s_to_ns(est.t_s)))
 
     def _publish_diagnostics(self):
         d = self.core.diagnostics()
         d.update(refused_frame=self.refused_frame, refused_future_stamp=self.refused_future,
+                 refused_undecodable=self.refused_undecodable,
                  dropped_old=self.dropped_old, clock_jumps=self.clock_jumps,
                  published=self.published)
         mode = d["mode"]
         level = LEVELS[SEVERITY.get(mode, "warn")]
-        refused = self.core.counters.refused() + self.refused_frame + self.refused_future
+        refused = self.core.counters.refused() + self.refused_frame + self.refused_future \
+            + self.refused_undecodable
         msg = f"mode {mode}; {d['freezes']} freezes, {d['jumps_refused']} jumps refused, " \
               f"{refused} samples refused"
         if mode == "learning":

@@ -21,13 +21,15 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
-from csad_common.msgs import finite, odom_to_state, stamp_to_ns, stamp_to_s, target_msg
+from csad_common import fastsub
+from csad_common.msgs import finite
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, ns_to_s, s_to_ns
 from csad_model.config import param
+from csad_model.timebase import join_ns
 
 from .core import Guidance, GuidanceConfig
 
@@ -49,13 +51,16 @@ class GuidanceNode(Node):
         self.pub_leg = self.create_publisher(Int32, "guidance/leg", LATCHED)
         self.pub_done = self.create_publisher(Bool, "guidance/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
-        self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, DATA)
+        # raw: the callback takes the CDR bytes and decodes them (csad_common.fastsub)
+        self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, DATA,
+                                            raw=True)
         self.ready = ReadyAnnouncer(self, [self.sub])
         self.create_service(Trigger, "~/start", self._start)
         self.create_service(Trigger, "~/stop", self._stop)
         self.create_service(Trigger, "~/reset", self._reset)
         self.refused = 0
         self.refused_future = 0
+        self.refused_undecodable = 0
         self.last_refusal = ""
         self._leg = None
         self._done = False
@@ -82,13 +87,19 @@ class GuidanceNode(Node):
         resp.success, resp.message = True, "reset to the first leg"
         return resp
 
-    def _on_estimate(self, msg: Odometry):
-        eta, _nu, _var = odom_to_state(msg)
+    def _on_estimate(self, msg):
+        try:
+            f = fastsub.odometry(msg)            # CDR bytes (raw) or an Odometry
+        except fastsub.CdrError as exc:
+            self.refused_undecodable += 1
+            self.last_refusal = f"undecodable estimate: {exc}"
+            return
+        eta, _nu, _var = fastsub.odom_state(f)
         if not finite(eta):
             self.refused += 1
             self.last_refusal = f"non-finite pose {eta}"
             return
-        stamp_ns = stamp_to_ns(msg.header.stamp)
+        stamp_ns = join_ns(f.sec, f.nanosec)
         now_ns = self.get_clock().now().nanoseconds
         max_future_ns = s_to_ns(self.node_params.config.max_future_s)
         if check_stamp(stamp_ns, now_ns, max_future_ns=max_future_ns) == FUTURE:
@@ -99,14 +110,15 @@ class GuidanceNode(Node):
                 self.get_logger().warning(f"refused: {self.last_refusal} "
                                           f"({self.refused_future} so far)")
             return
-        out = self.core.step(stamp_to_s(msg.header.stamp), eta)
+        out = self.core.step(ns_to_s(stamp_ns), eta)
         label = f"leg:{out.leg}" + (":done" if out.done else "")
-        self.pub_target.publish(target_msg(out.eta, out.deta, out.ddeta, msg.header.stamp,
-                                           label))
+        # pre-serialized: the bytes of msgs.target_msg, the estimate's stamp as it came
+        self.pub_target.publish(fastsub.target_cdr(out.eta, out.deta, out.ddeta, f.sec,
+                                                   f.nanosec, label))
         if out.leg != self._leg:
             self._leg = out.leg
             self.get_logger().info(f"leg {out.leg + 1} of {self.core.n_legs} at t = "
-                                   f"{stamp_to_s(msg.header.stamp):.2f} s")
+                                   f"{ns_to_s(stamp_ns):.2f} s")
             self.pub_leg.publish(Int32(data=int(out.leg)))
         if out.done and not self._done:
             self._done = True
@@ -117,13 +129,13 @@ class GuidanceNode(Node):
         c = self.core
         vals = {"leg": c.leg, "legs": c.n_legs, "done": c.done, "started": c.started,
                 "refused_nonfinite": self.refused, "refused_future": self.refused_future,
-                "goal": c.goal()}
+                "refused_undecodable": self.refused_undecodable, "goal": c.goal()}
         text = "complete" if c.done else f"leg {c.leg + 1} of {c.n_legs}"
         level = dg.OK
-        if self.refused or self.refused_future:
+        refused = self.refused + self.refused_future + self.refused_undecodable
+        if refused:
             level = dg.WARN
-            text += (f"; {self.refused + self.refused_future} estimates refused: "
-                     f"{self.last_refusal}")
+            text += f"; {refused} estimates refused: {self.last_refusal}"
         self.pub_diag.publish(dg.array(self.get_clock().now().to_msg(), dg.status(
             "csad/guidance", level, text, vals)))
 
