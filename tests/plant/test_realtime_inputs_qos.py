@@ -86,3 +86,80 @@ def test_a_best_effort_force_reaches_the_realtime_plant(ros):
         ex.shutdown()
         plant.destroy_node()
         drv.destroy_node()
+
+
+def test_a_force_older_than_max_force_age_is_refused_counted_and_warned(ros):
+    """Issue 15: a force that answers a sample older than ``node.max_force_age_s`` (seconds
+    old, from a backlog) is never applied: refused, counted (refused_stale) and reported WARN
+    on /diagnostics; fresh forces before and after it are applied."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import WrenchStamped
+    from rclpy.parameter import Parameter
+
+    from csad_common import diagnostics as dg
+    from csad_common.qos import DIAG
+    from csad_plant.node import PlantNode
+    plant = PlantNode(parameter_overrides=[Parameter("node.mode", value="realtime"),
+                                           Parameter("node.max_force_age_s", value=0.2),
+                                           Parameter("node.realtime_warmup_s", value=0.0),
+                                           Parameter("node.diagnostics_period_s", value=0.1),
+                                           # no thrust timeout masks the refusal under load
+                                           Parameter("thrusters.timeout_s", value=60.0),
+                                           Parameter("mocap.noise_enabled", value=False)])
+    drv = rclpy.create_node("stale_force")
+    pub = drv.create_publisher(WrenchStamped, "control/tau", qos_profile_sensor_data)
+    diags = []
+    drv.create_subscription(DiagnosticArray, "/diagnostics", diags.append, DIAG)
+    ex = _executor(plant, drv)
+
+    def now_ns():
+        return drv.get_clock().now().nanoseconds
+
+    def plant_status():
+        return [s for a in diags for s in a.status if s.name == "csad/plant"]
+    try:
+        assert plant.loop is not None and plant.loop.running      # the loop thread
+        assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
+        pub.publish(wrench_msg((1.0, 0.0, 0.0), ns_to_stamp(now_ns())))
+        assert spin_until(ex, lambda: plant.counts["answers"] >= 1)
+        assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)
+        # 2 s old (a backlog's answer): refused; the fresh force stays applied
+        pub.publish(wrench_msg((2.0, 0.0, 0.0), ns_to_stamp(now_ns() - 2_000_000_000)))
+        assert spin_until(ex, lambda: plant.counts["refused_stale"] >= 1)
+        assert plant.plant.tau_cmd == (1.0, 0.0, 0.0)
+        assert plant.counts["answers"] == 1
+        assert spin_until(ex, lambda: any(
+            s.level == dg.WARN and "max_force_age_s" in s.message
+            and dg.values_of(s).get("refused_stale") == "1" for s in plant_status()))
+        # 50 ms old: within the limit, applied
+        pub.publish(wrench_msg((1.5, 0.0, 0.0), ns_to_stamp(now_ns() - 50_000_000)))
+        assert spin_until(ex, lambda: plant.counts["answers"] >= 2)
+        assert plant.plant.tau_cmd == (1.5, 0.0, 0.0)
+        assert plant.counts["refused_stale"] == 1
+        # every sample is accounted for: nobody answered the poses, so they count as lost
+        assert spin_until(ex, lambda: int(dg.values_of(plant_status()[-1])["samples_lost"]))
+        v = dg.values_of(plant_status()[-1])
+        pub_n, ans, lost, pend = (int(v[k]) for k in (
+            "samples_published", "samples_answered", "samples_lost", "samples_pending"))
+        assert pub_n > 0 and pub_n == ans + lost + pend and lost > 0
+        assert float(v["latency_run_max_ms"]) >= 2000.0      # the refused one is in the tail
+    finally:
+        ex.shutdown()
+        plant.destroy_node()
+        drv.destroy_node()
+    assert not plant.loop.thread.is_alive()                 # destroy_node stopped the loop
+
+
+def test_the_timer_loop_remains_selectable(ros):
+    from rclpy.parameter import Parameter
+    from csad_plant.node import PlantNode
+    plant = PlantNode(parameter_overrides=[Parameter("node.mode", value="realtime"),
+                                           Parameter("node.realtime_loop", value="timer")])
+    ex = _executor(plant)
+    try:
+        assert plant.loop is None and plant.timer is not None
+        assert spin_until(ex, lambda: plant.counts["samples"] >= 5)
+    finally:
+        ex.shutdown()
+        plant.destroy_node()

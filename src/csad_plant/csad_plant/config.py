@@ -207,3 +207,20 @@ class PlantNodeConfig:
                                        "it anyway and count it (s)", lo=0.0, hi=3600.0)
     realtime_warmup_s: float = param(1.0, "realtime: the latency and loop-period statistics "
                                      "start after this much of the run (s)", lo=0.0, hi=3600.0)
+    max_force_age_s: float = param(0.1, "realtime: a force (control/tau or thrusters/command) "
+                                   "whose stamp, the sample it answers, is older than this on "
+                                   "the plant's clock when it arrives is refused, never "
+                                   "applied, and counted (refused_stale, WARN); a sample not "
+                                   "answered within it counts as lost (samples_lost). 0.1 s: "
+                                   "ten loop periods, one control period of the thesis' "
+                                   "controller (s)", lo=0.001, hi=10.0)
+    realtime_loop: str = param("thread", "realtime: the 100 Hz loop: thread (a dedicated thread "
+                               "sleeping to absolute CLOCK_MONOTONIC deadlines, the health "
+                               "report half a period after the sample) or timer (an rclpy wall "
+                               "timer in the executor, the loop before issue 15)",
+                               choices=("thread", "timer"))
+    realtime_priority: int = param(0, "realtime, loop thread: run the loop thread under "
+                                   "SCHED_FIFO at this priority (1..98; needs CAP_SYS_NICE or "
+                                   "an rtprio limit, refused with a warning otherwise); 0 = as "
+                                   "the process (csad_common.realtime, CSAD_RT_PRIORITY)",
+                                   lo=0, hi=98)

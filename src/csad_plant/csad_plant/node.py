@@ -23,6 +23,7 @@ answers, so a run is reproducible and runs as fast as the graph answers.
 """
 from __future__ import annotations
 
+import threading
 import time
 
 import rclpy
@@ -36,6 +37,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
 from csad_common import diagnostics as dg
+from csad_common import realtime as rt
 from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
                               wrench_to_tau)
 from csad_common.params import ConfigParameters
@@ -44,7 +46,6 @@ from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, li
                                parse_recorder_topics)
 from csad_common.spin import run as run_node
 from csad_common.stamps import FUTURE, check_stamp, ns_to_s, s_to_ns
-from csad_common.stats import RollingStats
 
 from csad_thrusters.dynamics import status_values as thruster_status_values
 from csad_thrusters.msgs import command_from_msg, state_msg
@@ -64,7 +65,8 @@ class PlantNode(Node):
         # mode and realtime_warmup_s are read once, here: read-only (a change at run time
         # would be accepted and do nothing)
         self.node_params = ConfigParameters(self, PlantNodeConfig, prefix="node.",
-                                            read_only=("mode", "realtime_warmup_s"))
+                                            read_only=("mode", "realtime_warmup_s",
+                                                      "realtime_loop"))
         self.plant = Plant(self.params.config)
         self.ns = self.plant.dt_ns
         self.lockstep = self.node_params.config.mode == "lockstep"
@@ -94,8 +96,10 @@ class PlantNode(Node):
         self.sub_rec_topics = self.create_subscription(String, RECORDER_TOPICS,
                                                        self._on_recorder_topics, LATCHED)
         self.ready = ReadyListener(self)
-        self.latency = RollingStats()       # realtime: sample published -> its force applied
-        self.period = RollingStats()        # realtime: interval between loop ticks
+        # realtime: sample published -> its force received; the interval between loop ticks
+        # (the last 6000-12000 of each: csad_common.realtime.WindowStats, cheap to report)
+        self.latency = rt.WindowStats()
+        self.period = rt.WindowStats()
         self._t_tick: float | None = None
         npc = self.node_params.config
         self.handshake = ls.SampleHandshake()           # lockstep: the answer to each sample
@@ -111,9 +115,9 @@ class PlantNode(Node):
         self._t_wall0 = time.perf_counter()
         self._reset_requested = False
         self.timer = None
+        self.loop = None                # realtime: the loop thread (node.realtime_loop thread)
         if not self.lockstep:
-            self._t0_ns = self.get_clock().now().nanoseconds
-            self.timer = self.create_timer(self.plant.dt, self._realtime_step)
+            self._realtime_start(npc)
         self.get_logger().info(
             f"plant ready: {self.node_params.config.mode}, {1.0 / self.plant.dt:.0f} Hz, vessel "
             f"{self.params.config.dynamics.vessel}, capture "
@@ -171,11 +175,7 @@ class PlantNode(Node):
                 if decision == ls.LATE_TAKEN:
                     apply()
         else:
-            apply()
-            self.counts["answers"] += 1
-            # from the sample the answer was computed on (its stamp) to the force applied now
-            if self.counts["samples"] >= self.warmup_samples:
-                self.latency.add(ns_to_s(self.get_clock().now().nanoseconds - stamp))
+            self._realtime_take(stamp, now_ns, apply)
 
     def _on_recorder(self, msg):
         self.recorder_ns = stamp_to_ns(msg.clock)
@@ -263,7 +263,8 @@ class PlantNode(Node):
             level, msg = dg.ERROR, f"{c['timeouts']} lockstep answers missing (timed out)"
         elif self.plant.timed_out:
             level, msg = dg.WARN, "no thrust command: thrust set to zero"
-        elif c["refused_nonfinite"] or c["refused_frame"] or c["refused_future"]:
+        elif (c["refused_nonfinite"] or c["refused_frame"] or c["refused_future"]
+              or c.get("refused_stale")):
             level, msg = dg.WARN, f"commands refused: {self.last_refusal}"
         elif self.plant.clamped:
             level, msg = dg.WARN, (f"{self.plant.clamped} commands beyond the physical bound "
@@ -279,6 +280,7 @@ class PlantNode(Node):
         if not self.lockstep:
             vals.update(self.latency.summary_ms("latency"))
             vals.update(self.period.summary_ms("period"))
+            level, msg = self._realtime_health(vals, level, msg)
         self.pub_diag.publish(dg.array(stamp, dg.status("csad/plant", level, msg, vals)))
         if self.six and self.plant.thruster_out is not None:
             self._thruster_status(stamp)
@@ -292,20 +294,145 @@ class PlantNode(Node):
         self.pub_diag.publish(dg.array(stamp, dg.status("csad/thrusters", level, msg, vals)))
 
     # ------------------------------------------------------------------ realtime
-    def _realtime_step(self):
+    #: The health report's moment in the loop thread's period (a fraction of it): after the
+    #: answer to the period's sample normally arrived, well before the next sample.
+    HEALTH_PHASE = 0.5
+
+    def _realtime_start(self, npc):
+        """Real time: the sample ledger, the whole-run statistics and the 100 Hz loop: a thread
+        on absolute deadlines (csad_common.realtime.LoopThread, node.realtime_loop thread) or
+        an rclpy wall timer in the executor (timer)."""
+        self._t0_ns = self.get_clock().now().nanoseconds
+        self._rt_lock = threading.Lock()        # the plant's state: loop thread vs executor
+        self.counts["refused_stale"] = 0
+        self.ledger = rt.SampleLedger(s_to_ns(npc.max_force_age_s))
+        self.latency_run = rt.RunStats(thresholds_s=(0.002, 0.02))
+        self.period_run = rt.RunStats()
+        self.wake_late = rt.RunStats(thresholds_s=(0.001,))
+        self.gc_monitor = rt.gc_monitor()
+        self.health_cost = rt.RunStats()        # what one health report costs (s)
+        self._lost_reported = 0
+        self._answers_seen = 0
+        self.loop_note = ""
+        if npc.realtime_loop == "timer":
+            self.timer = self.create_timer(self.plant.dt, self._realtime_step)
+        else:
+            self.loop = rt.LoopThread(self.ns, self._realtime_tick, name="csad-plant-loop",
+                                      on_error=self._realtime_failed).start()
+
+    def _realtime_take(self, stamp, now_ns, apply):
+        """A force in real time: refused (counted, WARN) when the sample it answers is older
+        than node.max_force_age_s; else applied. Its age goes into the latency statistics
+        either way (they describe every answer, not only those applied)."""
+        npc = self.node_params.config
+        with self._rt_lock:
+            self.ledger.max_age_ns = s_to_ns(npc.max_force_age_s)
+            verdict = self.ledger.answer(stamp, now_ns)
+            age_s = ns_to_s(now_ns - stamp)
+            if self.counts["samples"] >= self.warmup_samples:
+                self.latency.add(age_s)
+                self.latency_run.add(age_s)
+            if verdict == rt.STALE:
+                self.counts["refused_stale"] += 1
+                self.last_refusal = (f"force answering a sample {1e3 * age_s:.1f} ms old "
+                                     f"(node.max_force_age_s {npc.max_force_age_s:g} s)")
+                return
+            apply()
+            self.counts["answers"] += 1
+
+    def _realtime_health(self, vals, level, msg):
+        """The real-time part of the health report: whole-run latency, period and wake-up
+        statistics, every sample accounted for, the collector's pauses; WARN when samples went
+        unanswered since the last report while answers arrive (the graph falls behind)."""
+        vals.update(self.latency_run.summary_ms("latency_run"))
+        vals.update(self.period_run.summary_ms("period_run"))
+        vals.update(self.wake_late.summary_ms("wake_late_run"))
+        vals.update(self.ledger.summary())
+        vals.update(self.gc_monitor.summary())
+        npc = self.node_params.config
+        vals.update(max_force_age_ms=1e3 * npc.max_force_age_s, loop=npc.realtime_loop,
+                    loop_skipped=self.loop.ticker.skipped if self.loop else 0,
+                    health_cost_p50_ms=round(1e3 * self.health_cost.percentile(50), 3),
+                    health_cost_max_ms=round(1e3 * max(self.health_cost.max, 0.0), 3))
+        if self.loop_note:
+            vals["loop_note"] = self.loop_note
+        lost = self.ledger.lost - self._lost_reported
+        answered = self.ledger.answered > self._answers_seen
+        self._lost_reported, self._answers_seen = self.ledger.lost, self.ledger.answered
+        if level == dg.OK and lost and answered:
+            level, msg = dg.WARN, (f"{lost} samples unanswered within node.max_force_age_s "
+                                   f"({npc.max_force_age_s:g} s) since the last report")
+        return level, msg
+
+    def _realtime_tick(self, tick):
+        """One period of the loop thread: the sample at its deadline, then the health report at
+        HEALTH_PHASE of the period (off the path of the sample's answer)."""
+        if tick.k == 0:
+            self._realtime_priority()
+        self._realtime_step(tick)
+        if self.stopped:
+            return
+        rt.sleep_until_ns(tick.deadline_ns + int(self.HEALTH_PHASE * self.ns))
+        now = self.get_clock().now()
+        with self._rt_lock:
+            self.ledger.expire(now.nanoseconds)
+            self._timed_health(self._tick_stamp, self._tick_t_ns)
+
+    def _realtime_priority(self):
+        prio = self.node_params.config.realtime_priority
+        if prio > 0:
+            why = rt.set_thread_fifo(prio)
+            self.loop_note = why or f"loop thread SCHED_FIFO {prio}"
+            if why:
+                self.get_logger().warning(f"node.realtime_priority: {why}")
+
+    def _timed_health(self, stamp, t_ns):
+        t0 = time.perf_counter_ns()
+        self._health(stamp, t_ns)
+        self.health_cost.add((time.perf_counter_ns() - t0) * 1e-9)
+
+    def _realtime_failed(self, exc):
+        """The loop thread ended on an error: say so, stop (run() returns 1)."""
+        if not rclpy.ok():
+            return                          # shutting down: a publish after the context ended
+        self.stopped = True
+        try:
+            self.get_logger().error(f"real-time loop stopped: {type(exc).__name__}: {exc}")
+        except Exception:  # noqa: BLE001
+            pass
+
+    def _realtime_step(self, tick=None):
+        """The sample of one period: stamp it with the wall clock now, publish it, integrate
+        one step. With the loop thread ``tick`` says when it was due (the health report comes
+        later in the period); with the timer, the health report follows here."""
         now = self.get_clock().now()
         # the loop's timing: the interval between two ticks against the nominal period
         t_wall = time.monotonic()
-        if self._t_tick is not None and self.counts["samples"] >= self.warmup_samples:
+        warm = self.counts["samples"] >= self.warmup_samples
+        if self._t_tick is not None and warm:
             self.period.add(t_wall - self._t_tick)
+            self.period_run.add(t_wall - self._t_tick)
+        if tick is not None and warm:
+            self.wake_late.add(tick.late_ns * 1e-9)
         self._t_tick = t_wall
         if self.stopped:
             return
         stamp = now.to_msg()
-        self._publish_sample(stamp)
-        self._health(stamp, now.nanoseconds - self._t0_ns)
-        self.plant.advance()
-        self._check_diverged(stamp)
+        with self._rt_lock:
+            meas = self._publish_sample(stamp)
+            if meas is not None and warm:
+                self.ledger.publish(now.nanoseconds)      # a pose: it wants an answer
+            self._tick_stamp, self._tick_t_ns = stamp, now.nanoseconds - self._t0_ns
+            if tick is None:
+                self.ledger.expire(now.nanoseconds)
+                self._timed_health(stamp, self._tick_t_ns)
+            self.plant.advance()
+            self._check_diverged(stamp)
+
+    def destroy_node(self):
+        if self.loop is not None:
+            self.loop.stop()
+        return super().destroy_node()
 
     def _check_diverged(self, stamp) -> bool:
         """The integration left the physical state: say so at ERROR, publish nothing more."""
