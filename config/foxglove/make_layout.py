@@ -10,6 +10,7 @@ NS = "/csad"
 #: CSAD's six thrusters, in the order of the JointState arrays
 THRUSTERS = NAMES
 ERR = "/studio_script/csad/pose_errors"
+HEADER = "headerStamp"
 script = r'''// Pose errors of the estimate against the 4-corner target (map_ned): x, y in m, heading in deg.
 // Runs in the app, on live data and on a recorded bag alike.
 import { Input } from "./types";
@@ -54,8 +55,11 @@ export default function script(
 '''
 
 
-def series(value, label, color=None):
-    s = {"value": value, "enabled": True, "timestampMethod": "receiveTime", "label": label}
+def series(value, label, color=None, stamp="receiveTime"):
+    """A plot series; ``stamp`` "headerStamp" for a message with a header (its own stamp, the
+    same live and in a bag, however often /clock ticks), "receiveTime" for one without (the
+    bridge's or the recorder's log time: the newest /clock)."""
+    s = {"value": value, "enabled": True, "timestampMethod": stamp, "label": label}
     if color:
         s["color"] = color
     return s
@@ -96,23 +100,23 @@ cfg = {
         series(f"{NS}/metrics.data[0]", "e (scaled)")]),
     "Plot!csad_forces": plot("Generalized forces: desired (law), applied (after MRS), attained "
                              "(what the thrusters gave)", [
-        series(f"{NS}/control/tau_desired.wrench.force.x", "X desired (N)"),
-        series(f"{NS}/control/tau.wrench.force.x", "X applied (N)"),
-        series(f"{NS}/control/tau_attained.wrench.force.x", "X attained (N)"),
-        series(f"{NS}/control/tau_desired.wrench.force.y", "Y desired (N)"),
-        series(f"{NS}/control/tau.wrench.force.y", "Y applied (N)"),
-        series(f"{NS}/control/tau_attained.wrench.force.y", "Y attained (N)"),
-        series(f"{NS}/control/tau_desired.wrench.torque.z", "N desired (N m)"),
-        series(f"{NS}/control/tau.wrench.torque.z", "N applied (N m)"),
-        series(f"{NS}/control/tau_attained.wrench.torque.z", "N attained (N m)")]),
+        series(f"{NS}/control/tau_desired.wrench.force.x", "X desired (N)", stamp=HEADER),
+        series(f"{NS}/control/tau.wrench.force.x", "X applied (N)", stamp=HEADER),
+        series(f"{NS}/control/tau_attained.wrench.force.x", "X attained (N)", stamp=HEADER),
+        series(f"{NS}/control/tau_desired.wrench.force.y", "Y desired (N)", stamp=HEADER),
+        series(f"{NS}/control/tau.wrench.force.y", "Y applied (N)", stamp=HEADER),
+        series(f"{NS}/control/tau_attained.wrench.force.y", "Y attained (N)", stamp=HEADER),
+        series(f"{NS}/control/tau_desired.wrench.torque.z", "N desired (N m)", stamp=HEADER),
+        series(f"{NS}/control/tau.wrench.torque.z", "N applied (N m)", stamp=HEADER),
+        series(f"{NS}/control/tau_attained.wrench.torque.z", "N attained (N m)", stamp=HEADER)]),
     # the six in one message each (JointState, effort = thrust): the allocator's command and
     # what the plant's thrusters give (not the per-thruster Wrench topics, which a simulated
     # run may not publish)
     "Plot!csad_thrust_command": plot("Thrust commanded per thruster (N), thrusters/command", [
-        series(f"{NS}/thrusters/command.effort[{i}]", f"{i + 1} {name}")
+        series(f"{NS}/thrusters/command.effort[{i}]", f"{i + 1} {name}", stamp=HEADER)
         for i, name in enumerate(THRUSTERS)]),
     "Plot!csad_thrust_state": plot("Thrust given per thruster (N), state/thrusters", [
-        series(f"{NS}/state/thrusters.effort[{i}]", f"{i + 1} {name}")
+        series(f"{NS}/state/thrusters.effort[{i}]", f"{i + 1} {name}", stamp=HEADER)
         for i, name in enumerate(THRUSTERS)]),
     "Plot!csad_metrics": plot("Metrics (IAE, IAEW, IADC, energy)", [
         series(f"{NS}/metrics.data[1]", "IAE"), series(f"{NS}/metrics.data[2]", "IAEW"),

@@ -238,6 +238,14 @@ def test_every_topic_the_layout_names_is_in_a_default_runs_bag(ros, tmp_path):
     for topic, settings in three.items():
         if "type" in settings:                         # drawn as a pose: a pose-like type
             assert bag.get(topic) in POSE_TYPES, (topic, bag.get(topic))
+    # a series on its header stamp names a type with a header (the same time live and in a
+    # bag, whatever the /clock rate); one without a header is on the log time
+    for pid, cfg in _layout()["configById"].items():
+        for s in cfg.get("paths", []) if pid.startswith("Plot!") else []:
+            topic, _fields = _split_path(s["value"])
+            has_header = topic in bag and "header" in interface_class(
+                bag[topic]).get_fields_and_field_types()
+            assert (s["timestampMethod"] == "headerStamp") == has_header, s["value"]
     for topic, paths in named.items():
         if topic in core.BRIDGE_TOPICS:
             continue                                   # the bridge's own scene
