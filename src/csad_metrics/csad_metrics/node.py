@@ -24,17 +24,18 @@ from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Bool, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Bool, Float64MultiArray
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from csad_common import diagnostics as dg
-from csad_common.msgs import odom_to_state, stamp_to_ns, target_from_msg, wrench_to_tau
+from csad_common import fastsub
 from csad_common.params import ConfigParameters
 from csad_common.qos import DATA, DIAG, LATCHED
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
 from csad_model.config import param
+from csad_model.timebase import join_ns
 from csad_thrusters.msgs import command_from_msg
 
 from .config import MetricsConfig
@@ -71,20 +72,24 @@ class MetricsNode(Node):
         self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
         self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        # raw: the callbacks take the CDR bytes and decode them (csad_common.fastsub); a
+        # message that cannot be decoded is refused and counted (refused_invalid)
         required = [
-            self.create_subscription(Odometry, "state/estimate", self._on_est, DATA),
+            self.create_subscription(Odometry, "state/estimate", self._on_est, DATA, raw=True),
             self.create_subscription(MultiDOFJointTrajectory, "guidance/target", self._on_tgt,
-                                     DATA),
-            self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)]
+                                     DATA, raw=True),
+            self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA,
+                                     raw=True)]
         if npc.truth:
             required.append(self.create_subscription(Odometry, "state/truth", self._on_truth,
-                                                     DATA))
+                                                     DATA, raw=True))
         if npc.reference:
             required.append(self.create_subscription(MultiDOFJointTrajectory,
-                                                     "guidance/reference", self._on_ref, DATA))
+                                                     "guidance/reference", self._on_ref, DATA,
+                                                     raw=True))
         if npc.thrusters:
             required.append(self.create_subscription(JointState, "thrusters/command",
-                                                     self._on_thrusters, DATA))
+                                                     self._on_thrusters, DATA, raw=True))
         self.ready = ReadyAnnouncer(self, required)
         self.finished = False
         self.summary = None
@@ -103,12 +108,9 @@ class MetricsNode(Node):
             self._finish()
 
     def _publish(self):
-        m = Float64MultiArray()
-        labels = self.join.target.labels()
-        m.layout.dim = [MultiArrayDimension(label=",".join(labels), size=len(labels),
-                                            stride=len(labels))]
-        m.data = [float(x) for x in self.join.target.vector(self.join.leg)]
-        self.pub.publish(m)
+        # pre-serialized: a Float64MultiArray, one dimension labelled with the labels
+        self.pub.publish(fastsub.multiarray_cdr(self.join.target.labels(),
+                                                self.join.target.vector(self.join.leg)))
 
     def _finish(self):
         self.finished = True
@@ -141,38 +143,76 @@ class MetricsNode(Node):
         self._warned = n
         self._after(processed)
 
+    def _decoded(self, decode, m, stream: str):
+        """``decode(m)`` (csad_common.fastsub), or None: refused and counted."""
+        try:
+            return decode(m)
+        except fastsub.CdrError as exc:
+            self.join.refuse_invalid(stream, f"undecodable: {exc}")
+            self._checked([])
+            return None
+
+    def _target(self, m, stream: str):
+        """(stamp ns, target_state) of a target or reference, or None: refused, counted."""
+        f = self._decoded(fastsub.trajectory, m, stream)
+        if f is None:
+            return None
+        try:
+            return join_ns(f.sec, f.nanosec), fastsub.target_state(f)
+        except IndexError:
+            self.join.refuse_invalid(stream, "no point or no transform")
+            self._checked([])
+            return None
+
     def _on_est(self, m):
-        eta, nu, _ = odom_to_state(m)
-        self._checked(self.join.add_estimate(stamp_to_ns(m.header.stamp), eta, nu,
+        f = self._decoded(fastsub.odometry, m, "estimate")
+        if f is None:
+            return
+        eta, nu, _ = fastsub.odom_state(f)
+        self._checked(self.join.add_estimate(join_ns(f.sec, f.nanosec), eta, nu,
                                              now_ns=self._now()))
 
     def _on_tgt(self, m):
-        eta, _d, _dd, leg, done = target_from_msg(m)
-        self._checked(self.join.add_target(stamp_to_ns(m.header.stamp), eta, leg, done,
-                                           now_ns=self._now()))
+        got = self._target(m, "target")
+        if got is None:
+            return
+        ns, (eta, _d, _dd, leg, done) = got
+        self._checked(self.join.add_target(ns, eta, leg, done, now_ns=self._now()))
 
     def _on_tau(self, m):
-        self._checked(self.join.add_tau(stamp_to_ns(m.header.stamp), wrench_to_tau(m),
+        w = self._decoded(fastsub.wrench_stamped, m, "tau")
+        if w is None:
+            return
+        self._checked(self.join.add_tau(join_ns(w.sec, w.nanosec),
+                                        (w.force[0], w.force[1], w.torque[2]),
                                         now_ns=self._now()))
 
     def _on_truth(self, m):
-        eta, nu, _ = odom_to_state(m)
-        self._checked(self.join.add_truth(stamp_to_ns(m.header.stamp), eta, nu,
+        f = self._decoded(fastsub.odometry, m, "truth")
+        if f is None:
+            return
+        eta, nu, _ = fastsub.odom_state(f)
+        self._checked(self.join.add_truth(join_ns(f.sec, f.nanosec), eta, nu,
                                           now_ns=self._now()))
 
     def _on_ref(self, m):
-        eta, _d, _dd, _l, _done = target_from_msg(m)
-        self._checked(self.join.add_reference(stamp_to_ns(m.header.stamp), eta,
-                                              now_ns=self._now()))
+        got = self._target(m, "reference")
+        if got is None:
+            return
+        ns, (eta, _d, _dd, _l, _done) = got
+        self._checked(self.join.add_reference(ns, eta, now_ns=self._now()))
 
     def _on_thrusters(self, m):
+        f = self._decoded(fastsub.joint_state, m, "thrusters")
+        if f is None:
+            return
         try:
-            thrust, alpha = command_from_msg(m)
+            thrust, alpha = command_from_msg(f)   # reads .name, .position, .effort
         except ValueError as exc:
             self.join.refuse_invalid("thrusters", str(exc))
             self._checked([])
             return
-        self._checked(self.join.add_thrusters(stamp_to_ns(m.header.stamp), thrust, alpha,
+        self._checked(self.join.add_thrusters(join_ns(f.sec, f.nanosec), thrust, alpha,
                                               now_ns=self._now()))
 
     def _diagnostics(self):
