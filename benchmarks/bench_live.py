@@ -11,23 +11,33 @@ weighs on every mode alike):
 Figures:
 
 - lockstep: scripts/run_4corner.sh (every node a process, the recorder too; lab2, L1 + MRS) on
-  a ``--size`` m square, through bench_lockstep.run_4corner (the one run-and-parse loop); the
-  real-time factor between the plant's first and last progress lines (from their log stamps:
-  the start-up, when the bridge starts too, left out), the bridge's CPU from /proc;
+  a ``--size`` m square, through bench_lockstep.run_4corner (the one run-and-parse loop), ended
+  at ``--window-s`` simulated; the real-time factor between the plant's first and last progress
+  lines (from their log stamps: the start-up, when the bridge starts too, left out), the
+  graph's CPU per simulated step and the bridge's own (from /proc: CPU time, less sensitive to
+  a loaded machine than the factor);
 - real time: benchmarks/bench_realtime.py (plant on the wall clock, nodes through ``ros2 run``)
   for ``--rt-s`` seconds per mode; its latency p99 (capture sample -> applied force) and loop
-  period p99;
+  period p99, the bridge's CPU in % of a core;
 - publish: the CPU one more reader (the bridge, watched) costs a publishing process per
-  publication (CPU time: less sensitive to a loaded machine than the wall-clock figures).
+  publication.
+
+The last lines are a table of the medians per mode against the issue's aims (lockstep
+real-time factor loss under 5 %, real-time latency p99 increase under 0.2 ms, both against
+``none``) and the wall time the benchmark took.
 
 ``BENCH_LIVE_BRIDGE`` replaces the bridge's command (default ``ros2 run csad_metrics live``),
 e.g. ``PYTHONPATH=/tmp/old:$PYTHONPATH BENCH_LIVE_BRIDGE="python -m csad_metrics.live"`` for an
 older copy of the package: one version against another on the same machine.
 
-Medians over the repetitions with [min, max]; the load average is printed before and after:
-on a shared machine the spread is the honest part of the figure.
+Medians over the repetitions with [min, max]; the load average is printed with every run: on a
+shared machine the spread is the honest part of the figure.
 Run: python benchmarks/bench_live.py [--size 0.5] [--window-s 60] [--reps 1] [--rt-s 20]
         [--modes none,idle,watched] [--skip-lockstep] [--skip-realtime] [--skip-publish]
+The quiet-machine A/B: python benchmarks/bench_live.py --reps 3 --window-s 60 (about 10
+minutes: 9 lockstep runs of 20-40 s (about 20 s of start-up and shut-down each, then 50 s
+simulated at the run's real-time factor), 9 real-time runs of about 27 s, 20 s of publishing;
+its last line says how long it took).
 """
 import argparse
 import os
@@ -45,6 +55,10 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_lockstep import HZ, run_4corner  # noqa: E402 - the one run-and-parse loop
 
 MODES = ("none", "idle", "watched")
+#: the issue's aims, against ``none``
+AIM_RTF_LOSS_PCT = 5.0
+AIM_P99_INCREASE_MS = 0.2
+
 ap = argparse.ArgumentParser()
 ap.add_argument("--size", type=float, default=0.5, help="square side of the lockstep runs (m)")
 ap.add_argument("--window-s", type=float, default=60.0,
@@ -58,8 +72,10 @@ ap.add_argument("--skip-realtime", action="store_true")
 ap.add_argument("--skip-publish", action="store_true")
 args = ap.parse_args()
 modes = [m for m in args.modes.split(",") if m]
-if not modes or any(m not in MODES for m in modes):
+if not modes or any(m not in MODES for m in modes) or len(set(modes)) != len(modes):
     raise SystemExit(f"--modes: expected some of {', '.join(MODES)}, got {args.modes!r}")
+if args.reps < 1:
+    raise SystemExit(f"--reps: expected 1 or more, got {args.reps}")
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 BASE_DOMAIN = os.environ.get("ROS_DOMAIN_ID", "231")     # outside the test suites' domains
 
@@ -109,6 +125,7 @@ class Bridge:
         line = self.proc.stdout.readline()
         m = re.match(r"live: ws://127\.0\.0\.1:(\d+) ", line)
         if not m:
+            self._kill(self.proc)
             raise SystemExit(f"bridge: no address line ({line!r})")
         self.port = int(m.group(1))
         self.watch = subprocess.Popen([sys.executable, "-c", WATCH, str(self.port)],
@@ -116,17 +133,11 @@ class Bridge:
                                       start_new_session=True) if watch else None
         self.t0, self.cpu0 = time.monotonic(), cpu_of_group(self.proc.pid)
 
-    def cpu_s(self):
-        """The bridge's CPU seconds since its address line (its start-up left out)."""
-        return cpu_of_group(self.proc.pid) - self.cpu0
-
-    def share(self):
-        """The bridge's CPU since its address line, in % of a core."""
-        return self.cpu_s() / (time.monotonic() - self.t0) * 100
-
     def stop(self):
-        """Stop it (and the app); returns its CPU share (% of a core) and CPU seconds."""
-        share, cpu_s = self.share(), self.cpu_s()
+        """Stop it (and the app); returns (CPU % of a core, CPU seconds) since its address line
+        (its start-up left out)."""
+        cpu_s = cpu_of_group(self.proc.pid) - self.cpu0
+        share = cpu_s / (time.monotonic() - self.t0) * 100
         procs = [p for p in (self.watch, self.proc) if p is not None]
         for p in procs:
             try:
@@ -137,25 +148,62 @@ class Bridge:
             try:
                 p.wait(timeout=15)
             except subprocess.TimeoutExpired:
-                os.killpg(p.pid, signal.SIGKILL)
+                self._kill(p)
         return share, cpu_s
 
+    @staticmethod
+    def _kill(p):
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        p.wait()
 
-def spread(xs):
-    """'median [min, max]' of a list."""
-    return (f"{statistics.median(xs):6.2f} [{min(xs):.2f}, {max(xs):.2f}]" if xs
-            else "     -")
+
+def load():
+    return f"load average {os.getloadavg()[0]:.1f} (2 cores)"
 
 
-def rotated(rep):
-    return modes[rep % len(modes):] + modes[:rep % len(modes)]
+def med(xs):
+    xs = [x for x in xs if x is not None]
+    return statistics.median(xs) if xs else None
+
+
+def spread(xs, fmt="6.2f"):
+    """'median [min, max]' of a list (None entries left out)."""
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return "     -"
+    return f"{statistics.median(xs):{fmt}} [{min(xs):.{fmt.split('.')[1]}}, " \
+           f"{max(xs):.{fmt.split('.')[1]}}]"
+
+
+def ab(title, run, figures):
+    """The A/B loop of every part: ``run(mode)`` -> {figure: value} for each mode, ``--reps``
+    times in rotated order; prints each run as it ends and the medians [min, max] per mode.
+    ``figures`` is [(key, label, unit, format)]. Returns {mode: {key: [values]}}."""
+    print(f"\n{title}:")
+    out = {m: {k: [] for k, *_ in figures} for m in modes}
+    for rep in range(args.reps):
+        for mode in modes[rep % len(modes):] + modes[:rep % len(modes)]:
+            got = run(mode)
+            for k, *_ in figures:
+                out[mode][k].append(got.get(k))
+            shown = ", ".join(f"{label} {got[k]:{fmt}}{unit}" for k, label, unit, fmt in figures
+                              if got.get(k) is not None)
+            print(f"  {mode:8s} {shown}; {load()}", flush=True)
+    print("  median [min, max]:")
+    for mode in modes:
+        shown = "; ".join(f"{label} {spread(out[mode][k], fmt)}{unit}"
+                          for k, label, unit, fmt in figures if med(out[mode][k]) is not None)
+        print(f"    {mode:8s} {shown}")
+    return out
 
 
 def lockstep_run(mode):
     """One run_4corner run; the bridge (and app) started as soon as the script names its
-    domain. Returns (steady real-time factor, the graph's CPU per step in us (its node
-    processes, after the first progress line: CPU time, less sensitive to the machine's load
-    than the factor), the bridge's CPU per step in us (None without a bridge))."""
+    domain: the real-time factor, the graph's CPU per step (its node processes, after the first
+    progress line) and the bridge's (since its address line), in us."""
     state = {"bridge": None}
 
     def on_line(line):
@@ -170,12 +218,13 @@ def lockstep_run(mode):
         got = state["bridge"].stop() if state["bridge"] is not None else None
     if mode != "none" and got is None:
         raise SystemExit("run_4corner printed no domain line")
-    return r["steady_rtf"], r["step_cpu_us"], (got[1] / r["steps"] * 1e6 if got else None)
+    return {"rtf": r["steady_rtf"], "graph_us": r["step_cpu_us"],
+            "bridge_us": got[1] / r["steps"] * 1e6 if got else None}
 
 
 def realtime_run(mode):
-    """bench_realtime.py for --rt-s s. Returns (latency p99 ms, loop period p99 ms, bridge CPU
-    % of a core or None)."""
+    """bench_realtime.py for --rt-s s: latency p99 and loop period p99 (ms), the bridge's CPU
+    (% of a core)."""
     bridge = Bridge(BASE_DOMAIN, watch=(mode == "watched")) if mode != "none" else None
     try:
         out = subprocess.run([sys.executable, str(ROOT / "benchmarks/bench_realtime.py"),
@@ -183,80 +232,26 @@ def realtime_run(mode):
                              env=dict(os.environ, ROS_DOMAIN_ID=BASE_DOMAIN))
     finally:
         share = bridge.stop()[0] if bridge else None
-    lat = re.search(r"applied force: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
-    per = re.search(r"loop period: p50 ([\d.]+) ms, p99 ([\d.]+) ms", out.stdout)
+    # the RESULT line's p99 (whole run), else the older summary line
+    lat = re.search(r"^RESULT .* p99=([\d.]+) ", out.stdout, re.M) or \
+        re.search(r"applied force: p50 [\d.]+ ms, p99 ([\d.]+) ms", out.stdout)
+    per = re.search(r"loop period[^:\n]*: p50 [\d.]+ ms, p99 ([\d.]+) ms", out.stdout)
     if not lat or not per:
         raise SystemExit(f"bench_realtime failed:\n{out.stdout[-2000:]}\n{out.stderr[-2000:]}")
-    return float(lat.group(2)), float(per.group(2)), share
+    return {"p99_ms": float(lat.group(1)), "period_p99_ms": float(per.group(1)),
+            "bridge_pct": share}
 
 
-def load():
-    return f"load average {os.getloadavg()[0]:.1f} (2 cores)"
-
-
-print(f"bench_live: modes {', '.join(modes)}, {args.reps} repetition(s), interleaved; {load()}")
-if not args.skip_lockstep:
-    window = f"t = 10 to {args.window_s:g} s" if args.window_s else "after the first 10 s"
-    print(f"\nlockstep, scripts/run_4corner.sh on a {args.size:g} m square (real-time factor "
-          f"{window} simulated, from the plant's progress stamps):")
-    rtf = {m: [] for m in modes}
-    cpu = {m: [] for m in modes}
-    step = {m: [] for m in modes}
-    for rep in range(args.reps):
-        for mode in rotated(rep):
-            f, us, share = lockstep_run(mode)
-            rtf[mode].append(f)
-            step[mode].append(us)
-            if share is not None:
-                cpu[mode].append(share)
-            print(f"  {mode:8s} real-time factor {f:5.2f}x, graph CPU {us:5.0f} us/step" +
-                  (f", bridge CPU {share:4.0f} us/step" if share is not None else "") +
-                  f"; {load()}", flush=True)
-    print("  median [min, max]:")
-    for mode in modes:
-        rel = ""
-        if "none" in modes and mode != "none" and rtf[mode]:
-            rel = (f"  {(statistics.median(rtf[mode]) / statistics.median(rtf['none']) - 1) * 100:+5.1f} "
-                   "% against none")
-        print(f"    {mode:8s} real-time factor {spread(rtf[mode])}x{rel}; graph CPU "
-              f"{spread(step[mode])} us/step"
-              + (f"; bridge CPU {spread(cpu[mode])} us/step" if cpu[mode] else ""))
-
-if not args.skip_realtime:
-    print(f"\nreal time (benchmarks/bench_realtime.py, {args.rt_s:g} s per run):")
-    lat = {m: [] for m in modes}
-    per = {m: [] for m in modes}
-    cpu = {m: [] for m in modes}
-    for rep in range(args.reps):
-        for mode in rotated(rep):
-            p99, per99, share = realtime_run(mode)
-            lat[mode].append(p99)
-            per[mode].append(per99)
-            if share is not None:
-                cpu[mode].append(share)
-            print(f"  {mode:8s} latency p99 {p99:.2f} ms, loop period p99 {per99:.2f} ms" +
-                  (f", bridge CPU {share:4.1f} % of a core" if share is not None else "") +
-                  f"; {load()}", flush=True)
-    print("  median [min, max]:")
-    for mode in modes:
-        rel = ""
-        if "none" in modes and mode != "none" and lat[mode]:
-            rel = (f"  {statistics.median(lat[mode]) - statistics.median(lat['none']):+.2f} ms "
-                   "against none")
-        print(f"    {mode:8s} latency p99 {spread(lat[mode])} ms{rel}; loop period p99 "
-              f"{spread(per[mode])} ms"
-              + (f"; bridge CPU {spread(cpu[mode])} % of a core" if cpu[mode] else ""))
-
-if not args.skip_publish:
-    # What one more reader (the bridge, watched) costs a publisher: CPU time of the publishing
-    # process per publication. Base: one subscriber in another process, as every topic of a
-    # run has (the recorder, the metrics).
+def publish_cost():
+    """What one more reader (the bridge, watched) costs a publisher: CPU time of the publishing
+    process per publication. Base: one subscriber in another process, as every topic of a run
+    has (the recorder, the metrics)."""
     import rclpy
     from geometry_msgs.msg import WrenchStamped
 
     from csad_common.qos import DATA
 
-    SUB = """
+    sub_code = """
 import rclpy
 from geometry_msgs.msg import WrenchStamped
 from csad_common.qos import DATA
@@ -272,10 +267,8 @@ except Exception:
     rclpy.init()
     node = rclpy.create_node("bench_live_pub")
     pub = node.create_publisher(WrenchStamped, "/bench_live/x", DATA)
-    sub = subprocess.Popen([sys.executable, "-c", SUB], stderr=subprocess.DEVNULL,
+    sub = subprocess.Popen([sys.executable, "-c", sub_code], stderr=subprocess.DEVNULL,
                            start_new_session=True)
-    while pub.get_subscription_count() < 1:
-        rclpy.spin_once(node, timeout_sec=0.1)
     n_msgs, period = 2000, 0.002
     m = WrenchStamped()
 
@@ -289,24 +282,91 @@ except Exception:
             pub.publish(m)
             time.sleep(period)
         return (time.process_time() - c0 - idle) / n_msgs
+    try:
+        while pub.get_subscription_count() < 1:
+            rclpy.spin_once(node, timeout_sec=0.1)
+        print(f"\none publish of a WrenchStamped ({n_msgs} at 500 Hz), CPU of the publishing "
+              "process:")
+        base = per_publish()
+        print(f"  one subscriber process:            {base * 1e6:5.0f} us")
+        bridge = Bridge(BASE_DOMAIN, watch=True)
+        try:
+            while pub.get_subscription_count() < 2:
+                rclpy.spin_once(node, timeout_sec=0.1)
+            time.sleep(1.0)
+            with_b = per_publish()
+        finally:
+            share = bridge.stop()[0]
+        print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us "
+              f"({(with_b - base) * 1e6:+.0f} us; bridge CPU {share:.1f} % of a core)")
+    finally:
+        os.killpg(sub.pid, signal.SIGTERM)
+        sub.wait()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return with_b - base
 
-    print(f"\none publish of a WrenchStamped ({n_msgs} at 500 Hz), CPU of the publishing "
-          "process:")
-    base = per_publish()
-    print(f"  one subscriber process:            {base * 1e6:5.0f} us")
-    bridge = Bridge(BASE_DOMAIN, watch=True)
-    while pub.get_subscription_count() < 2:
-        rclpy.spin_once(node, timeout_sec=0.1)
-    time.sleep(1.0)
-    with_b = per_publish()
-    share = bridge.stop()[0]
-    print(f"  and the bridge, an app watching:   {with_b * 1e6:5.0f} us "
-          f"({(with_b - base) * 1e6:+.0f} us; bridge CPU {share:.1f} % of a core)")
-    print(f"  a lockstep step makes about 8 publications, the real-time chain sample -> "
-          f"estimate -> force 3: about {(with_b - base) * 8 * 1e6:+.0f} us of CPU per step, "
-          f"{(with_b - base) * 3 * 1e3:+.3f} ms on the latency path")
-    os.killpg(sub.pid, signal.SIGTERM)
-    sub.wait()
-    node.destroy_node()
-    rclpy.try_shutdown()
-print(f"\n{load()}")
+
+def against(res, key, mode, rel):
+    """'value (change against none)' of a mode's median; the change in % (rel) or in units."""
+    v, base = med(res[mode][key]), med(res["none"][key]) if "none" in res else None
+    if v is None:
+        return "-", None
+    if mode == "none" or base is None:
+        return f"{v:.2f}", None
+    d = (v / base - 1) * 100 if rel else v - base
+    return f"{v:.2f} ({d:+.1f} %)" if rel else f"{v:.2f} ({d:+.2f} ms)", d
+
+
+t_start = time.monotonic()
+print(f"bench_live: modes {', '.join(modes)}, {args.reps} repetition(s), interleaved; {load()}")
+lock = rt = None
+if not args.skip_lockstep:
+    window = f"t = 10 to {args.window_s:g} s" if args.window_s else "after the first 10 s"
+    lock = ab(f"lockstep, scripts/run_4corner.sh on a {args.size:g} m square (real-time factor "
+              f"{window} simulated, from the plant's progress stamps; CPU per simulated step)",
+              lockstep_run, [("rtf", "real-time factor", "x", "5.2f"),
+                             ("graph_us", "graph CPU", " us/step", "5.0f"),
+                             ("bridge_us", "bridge CPU", " us/step", "5.0f")])
+if not args.skip_realtime:
+    rt = ab(f"real time (benchmarks/bench_realtime.py, {args.rt_s:g} s per run)", realtime_run,
+            [("p99_ms", "latency p99", " ms", "5.2f"),
+             ("period_p99_ms", "loop period p99", " ms", "5.2f"),
+             ("bridge_pct", "bridge CPU", " % of a core", "4.1f")])
+extra_us = None if args.skip_publish else publish_cost()
+
+print(f"\nsummary: medians over {args.reps} repetition(s) per mode; {load()}")
+print("| figure | " + " | ".join(modes) + " | aim | met |")
+print("|---|" + "---|" * (len(modes) + 2))
+if lock is not None:
+    cells, losses = [], []
+    for mode in modes:
+        text, d = against(lock, "rtf", mode, rel=True)
+        cells.append(text)
+        if d is not None:
+            losses.append(-d)
+    met = "-" if not losses else ("yes" if max(losses) < AIM_RTF_LOSS_PCT else "no")
+    print(f"| lockstep real-time factor (x) | {' | '.join(cells)} | loss < "
+          f"{AIM_RTF_LOSS_PCT:g} % | {met} |")
+    for key, label in (("bridge_us", "bridge CPU per simulated step (us)"),
+                       ("graph_us", "graph CPU per simulated step (us)")):
+        cells = [f"{med(lock[m][key]):.0f}" if med(lock[m][key]) is not None else "-"
+                 for m in modes]
+        print(f"| {label} | {' | '.join(cells)} | - | - |")
+if rt is not None:
+    cells, ups = [], []
+    for mode in modes:
+        text, d = against(rt, "p99_ms", mode, rel=False)
+        cells.append(text)
+        if d is not None:
+            ups.append(d)
+    met = "-" if not ups else ("yes" if max(ups) < AIM_P99_INCREASE_MS else "no")
+    print(f"| real-time latency p99 (ms) | {' | '.join(cells)} | increase < "
+          f"{AIM_P99_INCREASE_MS:g} ms | {met} |")
+    cells = [f"{med(rt[m]['bridge_pct']):.1f}" if med(rt[m]["bridge_pct"]) is not None else "-"
+             for m in modes]
+    print(f"| bridge CPU in real time (% of a core) | {' | '.join(cells)} | - | - |")
+if extra_us is not None:
+    print(f"one publish costs the publisher {extra_us * 1e6:+.1f} us of CPU for the bridge's "
+          "reader (an app watching)")
+print(f"\nbench_live took {time.monotonic() - t_start:.0f} s of wall time; {load()}")
