@@ -244,3 +244,33 @@ def test_merged_moments_equal_the_whole():
     assert m.n == 1000 and math.isclose(m.mean, statistics.fmean(xs))
     assert math.isclose(m.std(), statistics.stdev(xs), rel_tol=1e-9)
     assert m.max == max(xs) and sum(m.bins) == 1000
+
+
+class _FakeNode:
+    def __init__(self, sim):
+        self.sim = sim
+
+    def get_name(self):
+        return "fake"
+
+    def get_parameter(self, name):
+        assert name == "use_sim_time"
+
+        class P:
+            value = self.sim
+        return P()
+
+
+def test_lockstep_nodes_get_no_priority_but_the_collector_policy(capsys):
+    env = {"CSAD_RT_PRIORITY": "120", "CSAD_RT_GC_THRESHOLD": "900"}
+    before = gc.get_threshold()
+    try:
+        out = rt.apply_from_env(_FakeNode(sim=True), env={**env, "CSAD_RT_PRIORITY": "30"})
+        assert out.name == "fake" and out.config.priority == 0
+        assert any("lockstep" in w for w in out.warnings)
+        assert gc.get_threshold()[0] == 900
+        assert not any("SCHED_FIFO" in d for d in out.done)
+    finally:
+        gc.set_threshold(*before)
+    assert rt.simulated_time(_FakeNode(sim=False)) is False
+    assert rt.simulated_time(object()) is False

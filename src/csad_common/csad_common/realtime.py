@@ -49,7 +49,7 @@ import sys
 import threading
 import time
 from collections import OrderedDict
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from csad_model.config import ConfigError, build, param
 
@@ -327,9 +327,21 @@ def apply(config: RealtimePolicyConfig, *, name: str = "", warnings=None) -> App
     return out
 
 
-def apply_from_env(name: str = "", env=None) -> Applied | None:
-    """The policy of ``CSAD_RT_*`` applied to this process; None when none is asked (nothing
-    is touched then)."""
+def simulated_time(node) -> bool:
+    """Whether ``node`` (an rclpy node, duck-typed) runs on simulated time: lockstep."""
+    if getattr(node, "lockstep", False) is True:
+        return True
+    try:
+        return bool(node.get_parameter("use_sim_time").value)
+    except Exception:  # noqa: BLE001 - not a node, or no such parameter
+        return False
+
+
+def apply_from_env(node=None, env=None) -> Applied | None:
+    """The policy of ``CSAD_RT_*`` applied to this process (``node``: the process's node, or
+    its name); None when none is asked (nothing is touched then). A node on simulated time
+    (lockstep: CPU-bound by design) gets no SCHED_FIFO priority and no affinity: under
+    SCHED_FIFO a lockstep graph would take the machine; its collector policy applies."""
     try:
         config, warns = config_from_env(env)
     except Exception as exc:  # noqa: BLE001
@@ -337,7 +349,13 @@ def apply_from_env(name: str = "", env=None) -> Applied | None:
         return None
     if not config.asked and not warns:
         return None
-    return apply(config, name=name, warnings=warns)
+    name = node if isinstance(node, str) or node is None else node.get_name()
+    if (config.priority or config.cpus) and node is not None and not isinstance(node, str) \
+            and simulated_time(node):
+        warns.append("lockstep (simulated time): CSAD_RT_PRIORITY and CSAD_RT_CPUS are for "
+                     "real-time runs; not applied")
+        config = replace(config, priority=0, cpus="")
+    return apply(config, name=name or "", warnings=warns)
 
 
 def write_report(applied: Applied, path: str | None = None) -> str | None:
