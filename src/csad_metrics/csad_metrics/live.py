@@ -18,8 +18,11 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
   messages are stamped with the newest ``/clock`` (0 before the first, as ROS time under
   use_sim_time; wall time in a graph without ``/clock``);
 - the Parameters capability is the nodes' ROS parameters through the standard parameter
-  services (``/csad/controller.law``: node, dot, parameter); a refusal comes back with the
-  node's reason as an error status in the app, the parameter keeps its value;
+  services (``/csad/controller.law``: node, dot, parameter), asked by the ROS side of the
+  bridge, every node at once (``Gateway``; the SDK's thread only waits, at most
+  ``request_timeout_s``); an empty list is an empty array of its declared type; a refusal
+  comes back with the node's reason as an error status in the app, the parameter keeps its
+  value; a node that does not answer in time is named in a status, the others' values sent;
 - the Services capability offers the graph's std_srvs/Trigger services (guidance's
   ``~/start``, ``~/stop``, ``~/reset``);
 - its own channel ``/csad/live/scene`` (foxglove.SceneUpdate) draws the ship's outline at the
