@@ -17,7 +17,11 @@ rotatable, every failure kind scripted and random, the interaction loss acting) 
 twin's summary numbers with the hash of its log: run it before and after a change to the
 cores; the same digests mean bit-identical outputs on this machine.
 
-Run: python benchmarks/bench_allocation.py [--n 5000] [--twin] [--digest]
+``--node``: the allocator node's own CPU time per force answered (its ``_on_tau`` called
+directly, a listener process subscribed to every topic it publishes), with the per-thruster
+Wrench topics on and off.
+
+Run: python benchmarks/bench_allocation.py [--n 5000] [--twin] [--digest] [--node]
 """
 import argparse
 import hashlib
@@ -245,12 +249,84 @@ def twin_figures():
     print(f"{'  allocator + thrusters per simulated step (CPU)':52s} {per_step:6.2f} us")
 
 
+def node_figures(n=3000):
+    """CPU time of the allocator node's answer to one force (``_on_tau`` called directly: the
+    stamp check, the allocation, the messages and their publication, with one subscriber per
+    topic in a second process so that every publish goes out), with and without the
+    per-thruster topics."""
+    import subprocess
+    import sys
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from csad_common.msgs import ns_to_stamp, wrench_msg
+    from csad_thrusters.node import AllocatorNode
+    listener = subprocess.Popen([sys.executable, "-c", LISTENER])
+    rclpy.init()
+    try:
+        taus = walk(n)
+        for on in (True, False):
+            node = AllocatorNode(namespace="/bench", parameter_overrides=[
+                Parameter("node.per_thruster_topics", value=on)])
+            if not on and not node.has_parameter("node.per_thruster_topics"):
+                node.destroy_node()                   # a node without it: always on
+                break
+            t_end = time.monotonic() + 10.0
+            while time.monotonic() < t_end and node.pub_att.get_subscription_count() == 0:
+                time.sleep(0.1)
+            time.sleep(1.0)
+            now = node.get_clock().now().nanoseconds
+            msgs = [wrench_msg(t.tolist(), ns_to_stamp(now - 10**9 + k)) for k, t in
+                    enumerate(taus)]
+            for m in msgs[:200]:
+                node._on_tau(m)
+            best = None
+            for _ in range(3):
+                c0 = time.process_time()
+                for m in msgs:
+                    node._on_tau(m)
+                cpu = (time.process_time() - c0) / len(msgs) * 1e6
+                best = cpu if best is None else min(best, cpu)
+            subs = node.pub_att.get_subscription_count()
+            print(f"{'  allocator node, one force answered, per-thruster topics ' + ('on' if on else 'off'):60s} CPU {best:7.1f} us  ({len(node.pub_cmd)} Wrench publishers, {subs} subscriber(s))")
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+        listener.terminate()
+        listener.wait()
+
+
+#: a second process subscribing every topic of the allocator (so its publishes are delivered)
+LISTENER = """
+import rclpy
+from geometry_msgs.msg import Wrench, WrenchStamped
+from sensor_msgs.msg import JointState
+from csad_common.qos import DATA
+from csad_thrusters.config import NAMES
+rclpy.init()
+n = rclpy.create_node('bench_listener', namespace='/bench')
+subs = [n.create_subscription(Wrench, f'thruster/{k}/command', lambda m: None, DATA)
+        for k in NAMES]
+subs.append(n.create_subscription(JointState, 'thrusters/command', lambda m: None, DATA))
+subs.append(n.create_subscription(WrenchStamped, 'control/tau_attained', lambda m: None, DATA))
+try:
+    rclpy.spin(n)
+except BaseException:
+    pass
+"""
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=5000)
     ap.add_argument("--twin", action="store_true", help="only the twin's per-step figures")
     ap.add_argument("--digest", action="store_true", help="only the outputs' digests")
+    ap.add_argument("--node", action="store_true", help="only the allocator node's CPU per "
+                    "force")
     args = ap.parse_args()
+    if args.node:
+        node_figures()
+        return
     if args.digest:
         for k, v in {**digest(), **twin_digest()}.items():
             print(f"{k:40s} {v}")

@@ -190,7 +190,9 @@ def _walk(n, seed, scale=0.05, bound=4.0):
 TAUS = (_walk(1500, 3) + np.random.default_rng(11).normal(0.0, 6.0, (1500, 3)).tolist()
         + np.random.default_rng(12).normal(0.0, 1e-3, (100, 3)).tolist()
         + [[0.0, 0.0, 0.0], [-0.0, 0.0, -0.0], [1.0, 0.0, 0.0], [0.0, -3.0, 0.0]] * 2
-        + [np.array([0.3, -0.2, 0.1]), (1, 2, 0)])
+        + [np.array([0.3, -0.2, 0.1]), (1, 2, 0)]
+        # finite forces whose products overflow (inf, inf - inf = nan inside)
+        + [[1e308, 1e308, -1e308], [1.7e308, 0.0, 0.0], [-1e300, 1e300, 1e300]])
 BASE = AllocatorConfig()
 ALLOCATORS = {
     "pinv-redistribute": BASE, "pinv-scale": replace(BASE, saturation="scale"),

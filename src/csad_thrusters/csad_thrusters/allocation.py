@@ -183,6 +183,9 @@ def solve_box_qp(H, c, lo, hi, x0=None, *, cache: dict | None = None, max_iter: 
 
 
 # ---------------------------------------------------------------- the allocator
+_NONE_SATURATED = (False,) * N_THRUSTERS
+
+
 @dataclass(slots=True)
 class Allocation:
     """One allocation. ``f_n``: effective thrust per thruster (N) after the limits;
@@ -230,6 +233,16 @@ class Allocator:
         self._lo_in = [lo - 1e-12 for lo in self._lo_l]
         self._hi_sat = [h - 1e-9 for h in self._hi_l]      # at a bound (saturated)
         self._lo_sat = [lo + 1e-9 if lo < 0.0 else None for lo in self._lo_l]
+        # every live thruster has the same bounds: one comparison of the largest and the
+        # smallest thrust with them tells "none saturated" (the common case) exactly
+        if self._alive_idx:
+            k = self._alive_idx[0]
+            assert all(self._hi_l[i] == self._hi_l[k] and self._lo_l[i] == self._lo_l[k]
+                       for i in self._alive_idx)
+            self._sat_below = self._hi_sat[k]
+            self._sat_above = self._lo_sat[k] if self._lo_sat[k] is not None else -math.inf
+        else:
+            self._sat_below, self._sat_above = -math.inf, math.inf   # never "none" by it
         self._inv_fwd = 1.0 / self.k_fwd if self.k_fwd > 0.0 else 0.0
         self._inv_rev = 1.0 / self.k_rev if self.k_rev > 0.0 else 0.0
         self.sectors = forbidden_sectors(th) if config.forbidden_zones else [[]] * N_THRUSTERS
@@ -409,9 +422,12 @@ class Allocator:
         kf, kr = self._inv_fwd, self._inv_rev
         cmd = tuple([v * kf if v >= 0.0 else v * kr for v in fl])
         # at a bound: alive and (at the upper one, or at a negative lower one), 1e-9 N
-        sat = tuple([alive and (v >= h or (lo is not None and v <= lo))
-                     for alive, v, h, lo in zip(self._alive_l, fl, self._hi_sat,
-                                                self._lo_sat)])
+        if self._sat_above < min(fl) and max(fl) < self._sat_below:
+            sat = _NONE_SATURATED        # every thrust strictly inside: none at a bound
+        else:
+            sat = tuple([alive and (v >= h or (lo is not None and v <= lo))
+                         for alive, v, h, lo in zip(self._alive_l, fl, self._hi_sat,
+                                                    self._lo_sat)])
         if self.alpha is not self._alpha_of:
             self._alpha_of, self._alpha_t = self.alpha, tuple(self.alpha.tolist())
         return Allocation(tuple(fl), cmd, self._alpha_t, (ax, ay, an),
