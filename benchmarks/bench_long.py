@@ -1,9 +1,11 @@
 """The cost as the work grows: a long twin run and a long lockstep DDS run (memory flat, time
 linear).
 
-The 4-corner test lasts about 280 s on lab2 with its 2 m square; a bigger square makes it last
-longer with no code change: this script writes a copy of the profile with guidance ``size_m``
-(and metrics ``max_time_s``) changed and runs it - in the twin in this process
+The 4-corner test lasts about 280 s on lab2 with its 2 m square. Guidance ``size_m`` stops at
+20 m (its range; 8 m: 586 s, 16 m: 980 s, twin L1 + MRS), so a longer test needs no code
+change but the ``waypoints`` pattern: this script writes a copy of the profile with the 4-corner
+square of side ``--size`` repeated ``--loops`` times as waypoints (and metrics ``max_time_s``
+raised) and runs it - in the twin in this process
 (``csad_bringup.twin.run`` with its progress callback) and through the graph
 (``scripts/run_4corner.sh --profile FILE``), sampling every process' resident memory (RSS)
 and the simulated time as the run goes. It prints memory at the start, middle and end and the
@@ -11,7 +13,7 @@ time per simulated minute early against late.
 
     python benchmarks/bench_long.py --twin                  # twin, about 1 hour simulated
     python benchmarks/bench_long.py --lockstep              # the DDS graph, about 1 hour
-    python benchmarks/bench_long.py --twin --size 3 --max-time 400    # a short check
+    python benchmarks/bench_long.py --twin --size 2 --loops 1 --max-time 400   # a short check
 
 The twin runs with its log on (as ``ros2 run csad_bringup twin``: the log is the run's output
 and grows with it, about 0.23 kB a step) and off (``--no-log``: only the cores' state).
@@ -25,6 +27,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -32,17 +35,25 @@ import psutil
 import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
-#: guidance size_m (m) for about one hour of the 4-corner test on lab2 (measured with the twin,
-#: L1 + MRS, seed of the profile: see the README's benchmark table)
-SIZE_1H = 16.0
+#: about one hour of the test on lab2 (L1 + MRS): the 20 m square three times (each about
+#: 1180 s: 16 m took 980 s in the twin, about 49 s per metre of side)
+SIZE_1H, LOOPS_1H = 20.0, 3
 
 
-def long_profile(base: str, size_m: float, max_time_s: float, out_dir: Path) -> Path:
-    """A copy of profile ``base`` with the square's side and the test's time limit changed."""
+def long_profile(base: str, size_m: float, loops: int, max_time_s: float,
+                 out_dir: Path) -> Path:
+    """A copy of profile ``base`` whose test is the 4-corner square of side ``size_m`` (from
+    the profile's origin) ``loops`` times over, as waypoints, with the time limit raised."""
     from csad_bringup.profiles import profile_path
+    from csad_guidance.core import FOUR_CORNER_UNIT
     src = profile_path(base)
     doc = yaml.safe_load(src.read_text())
-    doc.setdefault("/**/guidance", {}).setdefault("ros__parameters", {})["size_m"] = size_m
+    g = doc.setdefault("/**/guidance", {}).setdefault("ros__parameters", {})
+    ox, oy, opsi = g.get("origin", (0.0, 0.0, 0.0))
+    pts = [FOUR_CORNER_UNIT[0]] + list(FOUR_CORNER_UNIT[1:]) * loops
+    g["pattern"] = "waypoints"
+    g["waypoints"] = [float(v) for px, py, pd in pts
+                      for v in (ox + size_m * px, oy + size_m * py, opsi + pd)]
     doc.setdefault("/**/metrics", {}).setdefault("ros__parameters", {})["max_time_s"] = max_time_s
     dst = out_dir / f"{src.stem}_long.yaml"
     dst.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -100,7 +111,7 @@ def run_twin(profile_file: Path, log: bool, law: str, handling: str):
         if int(round(t_s)) % 30 == 0:
             samples.append((t_s, time.process_time() - c0, time.perf_counter() - w0,
                             rss_mb([me])))
-    samples.append((0.0, 0.0, 0.0, rss_mb([me])))
+    # the first sample at 30 s simulated: the profile loaded, the cores built
     r = twin.run(str(profile_file), law=law, handling=handling, log=log, progress=prog)
     samples.append((r.sim_time_s, time.process_time() - c0, time.perf_counter() - w0,
                     rss_mb([me])))
@@ -124,48 +135,43 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
     root = psutil.Process(top.pid)
     samples, per_proc = [], {}
     w0 = time.perf_counter()
-    t_sim = 0.0
-    os.set_blocking(top.stdout.fileno(), False)
-    buf = ""
-    next_sample = 0.0
+    state = {"t_sim": 0.0, "lines": 0}
+
+    def reader():
+        for line in top.stdout:
+            line = line.rstrip("\n")
+            m = PROG_RE.search(line)
+            if m:
+                state["t_sim"] = float(m.group(1))
+            state["lines"] += 1
+            if not m or state["lines"] % 20 == 0:
+                print("  | " + line, flush=True)
+    th = threading.Thread(target=reader, daemon=True)
+    th.start()
     try:
-        while True:
-            chunk = top.stdout.read() or ""
-            if chunk:
-                buf += chunk
-                *lines, buf = buf.split("\n")
-                for line in lines:
-                    m = PROG_RE.search(line)
-                    if m:
-                        t_sim = float(m.group(1))
-                    if not m or len(samples) % 10 == 0:
-                        print("  | " + line, flush=True)
-            done = top.poll() is not None
-            now = time.perf_counter() - w0
-            if now >= next_sample or done:
-                next_sample = now + 5.0
+        while top.poll() is None:
+            try:
+                kids = root.children(recursive=True)
+            except psutil.Error:
+                kids = []
+            nodes = [p for p in kids if _is_node(p)]
+            cpu = 0.0
+            for p in nodes:
                 try:
-                    kids = root.children(recursive=True)
+                    ct = p.cpu_times()
+                    cpu += ct.user + ct.system
+                    per_proc.setdefault(_name(p), []).append(p.memory_info().rss / 2 ** 20)
                 except psutil.Error:
-                    kids = []
-                nodes = [p for p in kids if _is_node(p)]
-                cpu = 0.0
-                for p in nodes:
-                    try:
-                        ct = p.cpu_times()
-                        cpu += ct.user + ct.system
-                        per_proc.setdefault(_name(p), []).append(p.memory_info().rss / 2 ** 20)
-                    except psutil.Error:
-                        pass
-                if nodes and t_sim > 0.0 and not done:
-                    samples.append((t_sim, cpu, now, rss_mb(nodes)))
-            if done:
-                break
-            time.sleep(0.2)
+                    pass
+            # while the test runs (the plant alive); the bag's evaluation afterwards is not it
+            if any("csad_plant/plant" == _name(p) for p in nodes) and state["t_sim"] > 0.0:
+                samples.append((state["t_sim"], cpu, time.perf_counter() - w0, rss_mb(nodes)))
+            time.sleep(5.0)
     finally:
         if top.poll() is None:
-            os.killpg(top.pid, 15)
-            top.wait(30)
+            os.killpg(top.pid, 15)      # run_4corner's trap stops its nodes
+            top.wait(60)
+        th.join(5)
     print(f"run_4corner exit {top.returncode}")
     report(f"lockstep DDS graph (CPU summed over the nodes' processes; t_sim from the plant's "
            f"progress lines)", samples, per_proc=per_proc)
@@ -177,17 +183,23 @@ def _is_node(p) -> bool:
         cl = " ".join(p.cmdline())
     except psutil.Error:
         return False
-    return "python" in cl and ("csad_" in cl or "ros2" in cl) and "run_helpers" not in cl
+    return ("python" in cl and ("csad_" in cl or "ros2" in cl) and "run_helpers" not in cl
+            and "evaluate" not in cl and " plot" not in cl)
 
 
 def _name(p) -> str:
+    """``pkg/executable`` of a node's process (``ros2 run pkg exe`` for its launcher)."""
     try:
         cl = p.cmdline()
     except psutil.Error:
         return "?"
     for part in cl:
-        if "/lib/csad_" in part or part.startswith("csad_"):
-            return part.rsplit("/", 2)[-2] + "/" + part.rsplit("/", 1)[-1]
+        if "/lib/csad_" in part:
+            bits = part.split("/")
+            return f"{bits[-2]}/{bits[-1]}"
+    if "run" in cl and cl.index("run") + 2 < len(cl):
+        i = cl.index("run")
+        return f"ros2 run {cl[i + 1]} {cl[i + 2]}"
     return f"{p.name()}[{p.pid}]"
 
 
@@ -198,7 +210,8 @@ def main():
     ap.add_argument("--profile", default="lab2")
     ap.add_argument("--controller", default="l1")
     ap.add_argument("--handling", default="mrs")
-    ap.add_argument("--size", type=float, default=SIZE_1H, help="guidance size_m (m)")
+    ap.add_argument("--size", type=float, default=SIZE_1H, help="side of the square (m)")
+    ap.add_argument("--loops", type=int, default=LOOPS_1H, help="times round the square")
     ap.add_argument("--max-time", type=float, default=5400.0, help="metrics max_time_s (s)")
     ap.add_argument("--no-log", action="store_true", help="the twin without its log only")
     ap.add_argument("--timeout", type=int, default=7200, help="run_4corner --timeout (s)")
@@ -208,8 +221,9 @@ def main():
         ap.error("say --twin and/or --lockstep")
     tmp = Path(tempfile.mkdtemp(prefix="bench_long_"))
     try:
-        pf = long_profile(a.profile, a.size, a.max_time, tmp)
-        print(f"profile {pf} (size_m {a.size}, max_time_s {a.max_time}); load "
+        pf = long_profile(a.profile, a.size, a.loops, a.max_time, tmp)
+        print(f"profile {pf} ({a.loops} x the {a.size:g} m square as waypoints, max_time_s "
+              f"{a.max_time:g}); load "
               f"{os.getloadavg()[0]:.2f}", flush=True)
         rc = 0
         if a.twin:

@@ -36,7 +36,8 @@ class StageTimer:
     """Exclusive wall time per stage: wrap a bound or class method; nested calls (the
     thrusters' step inside the plant's advance) are subtracted from their caller."""
 
-    def __init__(self):
+    def __init__(self, clock=time.perf_counter):
+        self.clock = clock
         self.total = {}
         self.calls = {}
         self._stack = []
@@ -44,7 +45,7 @@ class StageTimer:
 
     def wrap(self, owner, attr, stage):
         orig = getattr(owner, attr)
-        pc = time.perf_counter
+        pc = self.clock
         stack, total, calls = self._stack, self.total, self.calls
         total.setdefault(stage, 0.0)
         calls.setdefault(stage, 0)
@@ -70,8 +71,23 @@ class StageTimer:
         self._patched.clear()
 
 
-def stages(profile, law, h):
-    """One run with every core call timed: {stage: us per simulated step}, loop, total."""
+def _bias(clock) -> float:
+    """What the timer reads around a call that does nothing (s), to take off each call."""
+    st = StageTimer(clock)
+
+    class _N:
+        def f(self):
+            return None
+    st.wrap(_N, "f", "x")
+    n, o = 20000, _N()
+    for _ in range(n):
+        o.f()
+    return st.total["x"] / n
+
+
+def stages(profile, law, h, clock=time.perf_counter, untimed_us=None):
+    """One run with every core call timed: {stage: us per simulated step}, the loop (the
+    untimed run's step minus the stages, when ``untimed_us`` is given), timed step."""
     from csad_control.core import Controller
     from csad_estimator import core as ecore
     from csad_guidance.core import Guidance
@@ -79,7 +95,8 @@ def stages(profile, law, h):
     from csad_plant.core import Plant
     from csad_thrusters.allocation import Allocator
     from csad_thrusters.dynamics import ThrusterModel
-    st = StageTimer()
+    bias = _bias(clock)
+    st = StageTimer(clock)
     st.wrap(Plant, "measure", "plant (mocap measure)")
     st.wrap(Plant, "advance", "plant (advance)")
     st.wrap(Plant, "command_thrusters", "thrusters (command)")
@@ -92,15 +109,16 @@ def stages(profile, law, h):
     st.wrap(Controller, "command", "controller")
     st.wrap(Controller, "set_attained", "controller")
     st.wrap(Metrics, "update", "metrics")
-    t0 = time.perf_counter()
+    t0 = clock()
     try:
         r = twin.run(profile, law=law, handling=h, log=False)
     finally:
         st.undo()
-    wall = time.perf_counter() - t0
+    wall = clock() - t0
     n = max(1, int(round(r.sim_time_s * 100.0)))
-    per = {k: 1e6 * v / n for k, v in st.total.items() if st.calls[k]}
-    per["loop (twin.run itself)"] = 1e6 * wall / n - sum(per.values())
+    per = {k: 1e6 * (v - bias * st.calls[k]) / n for k, v in st.total.items() if st.calls[k]}
+    ref = untimed_us if untimed_us is not None else 1e6 * wall / n
+    per["loop (twin.run itself)"] = ref - sum(per.values())
     return r, per, 1e6 * wall / n
 
 
@@ -110,12 +128,16 @@ def main():
     ap.add_argument("--profile", action="store_true", help="cProfile of lab2 L1+MRS")
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--only", default=None, help="one configuration: profile,law,handling")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="the stage timer's clock: wall (a quiet machine) or this thread's CPU "
+                         "time (under load; each reading costs more, taken off by calibration)")
     a = ap.parse_args()
     cfgs = CONFIGS if a.only is None else (tuple(a.only.split(",")),)
     print(f"load: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} (1, 5 min)")
     print("| configuration | simulated (s) | wall (s) | CPU (s) | real-time factor | "
           "us CPU / step |")
     print("|---|---|---|---|---|---|")
+    untimed = {}
     for prof, law, h in cfgs:
         best = None
         for _ in range(max(1, a.repeat)):
@@ -124,13 +146,15 @@ def main():
                 best = (r, cpu)
         r, cpu = best
         n = r.sim_time_s * 100.0
+        untimed[(prof, law, h)] = 1e6 * (r.wall_time_s if a.clock == "wall" else cpu) / n
         print(f"| {prof} {law} {h} | {r.sim_time_s:.1f} | {r.wall_time_s:.2f} | {cpu:.2f} | "
               f"{r.rtf:.0f}x | {1e6 * cpu / n:.1f} |", flush=True)
     if a.stages:
         for prof, law, h in cfgs:
-            r, per, step_us = stages(prof, law, h)
-            print(f"\nper-stage cost, {prof} {law} {h} (us wall per simulated 10 ms step, "
-                  f"timed run {step_us:.1f} us/step):")
+            clock = time.perf_counter if a.clock == "wall" else time.thread_time
+            r, per, step_us = stages(prof, law, h, clock, untimed[(prof, law, h)])
+            print(f"\nper-stage cost, {prof} {law} {h} (us {a.clock} per simulated 10 ms "
+                  f"step; untimed run {untimed[(prof, law, h)]:.1f}, timed {step_us:.1f}):")
             for k, v in sorted(per.items(), key=lambda kv: -kv[1]):
                 print(f"  {k:28s} {v:6.2f}")
     if a.profile:

@@ -70,9 +70,12 @@ class MagnitudeRateSaturation:
         "conditioning" of the state on the real actuator output). Where they agree (within
         ``tol``: an unsaturated allocation reproduces the force to rounding), nothing changes,
         so delta may still exceed sat_m by the MRS's own design."""
-        d = self.delta
-        self.delta = tuple(tau_attained[i] if abs(tau_attained[i] - tau_applied[i]) > tol
-                           else d[i] for i in range(3))
+        d0, d1, d2 = self.delta
+        a0, a1, a2 = tau_attained
+        p0, p1, p2 = tau_applied
+        # per DOF, written out (every tick with the attained force as the source)
+        self.delta = (a0 if abs(a0 - p0) > tol else d0, a1 if abs(a1 - p1) > tol else d1,
+                      a2 if abs(a2 - p2) > tol else d2)
 
     @property
     def output(self):

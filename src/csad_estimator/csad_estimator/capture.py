@@ -53,6 +53,8 @@ class CaptureRateLearner:
         self.change_fraction = float(change_fraction)  # the learned rate moves beyond this
         self.holds: deque = deque(maxlen=self.window)
         self.counts: dict[int, int] = {}
+        self._last_rate: float | None = None  # _evaluate() of the histogram as it is now
+        self._evaluated = False
         self.total_holds = 0
         self.all_counts: dict[int, int] = {}  # every hold of the stream (longer: max_hold + 1)
         self.rate_hz: float | None = None
@@ -92,6 +94,7 @@ class CaptureRateLearner:
 
     def _add(self, n: int) -> bool:
         h, c = self.holds, self.counts
+        old = None
         if len(h) == h.maxlen:
             old = h[0]
             c[old] -= 1
@@ -100,7 +103,13 @@ class CaptureRateLearner:
         h.append(n)
         c[n] = c.get(n, 0) + 1
         self.total_holds += 1
-        new = self._evaluate()
+        if old == n and self._evaluated:
+            # a full window that lost a hold of the length it gained: the histogram is the
+            # one evaluated last time (the common case: every hold of a steady stream alike)
+            new = self._last_rate
+        else:
+            new = self._last_rate = self._evaluate()
+            self._evaluated = True
         if new is None:
             return False
         if self.rate_hz is None or abs(new - self.rate_hz) > self.change_fraction * self.rate_hz:

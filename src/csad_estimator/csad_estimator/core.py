@@ -530,10 +530,14 @@ class PoseEstimator(Estimator):
             k = (1.0 / self.config.accel_limit_rate_hz) / (t_s - self._t_out)
             m = self.counters.max_dnu_per_sample
             o = self._nu_out
-            for i in range(3):
-                x = abs(nu[i] - o[i]) * k
-                if x > m[i]:
-                    m[i] = x
+            # per DOF, written out (every answer)
+            x0, x1, x2 = abs(nu[0] - o[0]) * k, abs(nu[1] - o[1]) * k, abs(nu[2] - o[2]) * k
+            if x0 > m[0]:
+                m[0] = x0
+            if x1 > m[1]:
+                m[1] = x1
+            if x2 > m[2]:
+                m[2] = x2
 
     def _estimate(self, t_s, accepted=True, reason="", answered=True):
         e = self.eta_hat_u
@@ -624,6 +628,7 @@ class DerivativeFilter(PoseEstimator):
         self.eta_hat_u = (0.0, 0.0, 0.0)
         self._since_capture = 0.0         # time since the last capture the filter used
         self._gains_h, self._gains = None, None
+        self._gains_cache = {}            # h -> tracking_gains(h, ...) (the config is fixed)
         self._offset = (0.0, 0.0, 0.0)    # published minus filtered pose after a recovery
         self._acc = (0.0, 0.0, 0.0)       # NED acceleration state (tracking, order 3)
 
@@ -678,8 +683,17 @@ class DerivativeFilter(PoseEstimator):
         if h <= 0.0:
             return
         if h != self._gains_h:
+            # the capture interval h is a sum of sample steps: it takes a few values that
+            # differ in the last bits (0.02, 0.020000000000000004, ...), so the gains of each
+            # are kept (tracking_gains is a pure function of h and the config)
             self._gains_h = h
-            self._gains = tracking_gains(h, cfg.bandwidth_rad_s, cfg.tracking_order)
+            g = self._gains_cache.get(h)
+            if g is None:
+                if len(self._gains_cache) >= 64:
+                    self._gains_cache.clear()
+                g = self._gains_cache[h] = tracking_gains(h, cfg.bandwidth_rad_s,
+                                                          cfg.tracking_order)
+            self._gains = g
         ef, d, self._acc, nu = tracking_update(self.eta_f, self.deta_f, self._acc, self.nu_hat,
                                                m, h, self._gains, cfg.accel_limit,
                                                h * cfg.rate_hz)

@@ -422,11 +422,14 @@ class Plant:
                              "the generalized force")
         self.azimuths.command(thrust_n, alpha_rad)
         pc = self.config.azimuths.thrusters.propeller
-        if any(not pc.thrust_min_n <= float(f) <= pc.thrust_max_n for f in thrust_n):
-            # beyond what a thruster gives: the thruster saturates it (its dynamics), and a
-            # command no allocator sends is counted (clamped_max_force, WARN), as a generalized
-            # force beyond the vessel's bound is
-            self.clamped += 1
+        lo, hi = pc.thrust_min_n, pc.thrust_max_n
+        for f in thrust_n:
+            if not lo <= float(f) <= hi:
+                # beyond what a thruster gives: the thruster saturates it (its dynamics), and a
+                # command no allocator sends is counted (clamped_max_force, WARN), as a
+                # generalized force beyond the vessel's bound is
+                self.clamped += 1
+                break
         self.t_last_cmd = t_s
         self.timed_out = False
         self.commands += 1
