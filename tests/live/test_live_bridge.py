@@ -58,7 +58,9 @@ def test_app_sees_every_topic_decodes_the_estimate_switches_the_law_and_sees_ref
     orig = est.pub_est.publish
 
     def record(msg):
-        published[_stamp_ns(msg.header)] = serialize_message(msg)
+        # the estimator publishes pre-serialized CDR (csad_common.fastsub) or a message
+        raw = msg if isinstance(msg, (bytes, bytearray)) else serialize_message(msg)
+        published[_stamp_ns(deserialize_message(bytes(raw), Odometry).header)] = bytes(raw)
         orig(msg)
     est.pub_est.publish = record
     bridge = BridgeProcess()
