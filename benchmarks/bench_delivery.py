@@ -64,26 +64,30 @@ if ex is not None:
     ex.add_node(node)
 
 def control():
+    print("ready", flush=True)
     for line in sys.stdin:
         w = line.split()
-        if w[0] == "start":
+        if w[0] == "idle":
+            # idle CPU per second of this mode, matched, with nothing to receive
+            c0, t0 = time.process_time(), time.monotonic()
+            time.sleep(1.0)
+            state["idle"] = (time.process_time() - c0) / (time.monotonic() - t0)
+            print("idled", flush=True)
+        elif w[0] == "start":
             state["c0"], state["t0"], state["n0"] = time.process_time(), time.monotonic(), count[0]
         elif w[0] == "stop":
+            want = int(w[1])
+            t_end = time.monotonic() + 5.0
+            while not mode.startswith("nospin") and count[0] - state["n0"] < want \
+                    and time.monotonic() < t_end:
+                time.sleep(0.01)       # the last messages still on their way
             c1, t1 = time.process_time(), time.monotonic()
-            n = int(w[1]) if mode.startswith("nospin") else count[0] - state["n0"]
+            n = want if mode.startswith("nospin") else count[0] - state["n0"]
             print(json.dumps({"cpu": c1 - state["c0"], "wall": t1 - state["t0"], "n": n,
                               "idle": state.get("idle", 0.0)}), flush=True)
             os._exit(0)
 
-def idle_then_ready():
-    # idle CPU per second of this mode with nothing to receive
-    c0, t0 = time.process_time(), time.monotonic()
-    time.sleep(1.0)
-    state["idle"] = (time.process_time() - c0) / (time.monotonic() - t0)
-    print("ready", flush=True)
-    control()
-
-threading.Thread(target=idle_then_ready, daemon=True).start()
+threading.Thread(target=control, daemon=True).start()
 if mode.startswith("nospin"):
     while True:
         time.sleep(1.0)
@@ -170,6 +174,9 @@ def delivery(node, n, period):
         p = start_sub(mode)
         try:
             wait_matched(node, pub)
+            p.stdin.write("idle\n")
+            p.stdin.flush()
+            assert p.stdout.readline().strip() == "idled"
             p.stdin.write("start\n")
             p.stdin.flush()
             time.sleep(0.05)
@@ -186,7 +193,10 @@ def delivery(node, n, period):
             p.kill()
             p.wait()
             node.destroy_publisher(pub)
-        us = (out["cpu"] - out["idle"] * out["wall"]) / max(out["n"], 1) * 1e6
+        if out["n"] == 0:
+            print(f"     -     {what}: delivered nothing")
+            continue
+        us = (out["cpu"] - out["idle"] * out["wall"]) / out["n"] * 1e6
         res[mode] = us
         lost = "" if out["n"] == n else f"  ({out['n']} of {n} received)"
         print(f"  {us:6.1f} us  {what}{lost}")
@@ -244,7 +254,7 @@ def publish_cost(node, n, period):
 
 
 CODEC = r'''
-import sys, timeit
+import sys, time, timeit
 from rclpy.serialization import deserialize_message, serialize_message
 from csad_common import cdr, fastsub
 from csad_common.msgs import ns_to_stamp, odom_msg, pose_msg, target_msg, wrench_msg
@@ -264,7 +274,7 @@ rows = [("PoseStamped", lambda: pose_msg((1.0, 2.0, 0.3), st), cdr.pose_stamped_
         ("JointState (6)", js, cdr.joint_state, None),
         ("Clock", lambda: Clock(clock=st), cdr.clock, None)]
 n = 3000
-t = lambda f: timeit.timeit(f, number=n) / n * 1e6
+t = lambda f: timeit.Timer(f, timer=time.process_time).timeit(n) / n * 1e6   # CPU time
 for name, mk, fast, enc in rows:
     m = mk()
     b = serialize_message(m)

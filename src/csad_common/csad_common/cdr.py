@@ -98,11 +98,10 @@ def _string(data, off: int, n: int, c: _Codec):
                        f"({n} bytes)")
     if data[end - 1] != 0:
         raise CdrError(f"CDR string at byte {off} does not end with NUL")
-    raw = bytes(data[off:end - 1])
-    if b"\0" in raw:
+    if data.find(b"\0", off, end - 1) >= 0:
         raise CdrError(f"CDR string at byte {off} holds a NUL inside")
     try:
-        return raw.decode("utf-8"), end
+        return data[off:end - 1].decode("utf-8"), end
     except UnicodeDecodeError as exc:
         raise CdrError(f"CDR string at byte {off} is not UTF-8: {exc.reason}") from None
 
