@@ -417,6 +417,8 @@ def test_other_encapsulations_fall_back_to_rclpy_and_junk_is_refused():
         fastsub.joint_state(b"\x00\x07\x00\x00" + bytes(3))     # neither can read it
     for junk in (b"", b"\x00", "text", 3, None):
         with pytest.raises(CdrError):
+            cdr.odometry(junk)
+        with pytest.raises(CdrError):
             fastsub.odometry(junk)
     with pytest.raises(CdrError):
         fastsub.odometry(PoseStamped())                         # the wrong message type

@@ -59,12 +59,9 @@ _LE, _BE = _Codec("<"), _Codec(">")
 
 
 def _begin(data):
-    """(codec, length) of an XCDR1 message; refuses anything else."""
+    """(codec, length) of an XCDR1 message (bytes or bytearray); refuses anything else."""
     if not isinstance(data, (bytes, bytearray)):
-        if isinstance(data, memoryview):
-            data = bytes(data)
-        else:
-            raise CdrError(f"CDR data must be bytes, not {type(data).__name__}")
+        raise CdrError(f"CDR data must be bytes, not {type(data).__name__}")
     n = len(data)
     if n < 4:
         raise CdrError(f"CDR message of {n} bytes: shorter than its encapsulation header")

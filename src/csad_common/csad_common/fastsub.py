@@ -106,6 +106,8 @@ def _joints_from_msg(m) -> cdr.JointStateFields:
 def _decoder(fast, msg_type, from_msg, doc):
     def decode(m):
         if isinstance(m, _RAW):
+            if isinstance(m, memoryview):
+                m = bytes(m)
             try:
                 return fast(m)
             except cdr.Unsupported:
