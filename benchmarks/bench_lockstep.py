@@ -34,6 +34,21 @@ import json, sys, time, rclpy
 rclpy.init()
 n = rclpy.create_node('bench_probe')
 t_end = time.monotonic() + float(sys.argv[1])
+sets = json.loads(sys.argv[2]) if len(sys.argv) > 2 else {}
+if sets:
+    # node.* parameters of the plant (a profile holds only the cores' parameters): set as soon
+    # as its parameter service is there, before its start barrier has passed
+    from rclpy.parameter import Parameter
+    from rcl_interfaces.srv import SetParameters
+    cli = n.create_client(SetParameters, '/csad/plant/set_parameters')
+    while time.monotonic() < t_end and not cli.wait_for_service(timeout_sec=0.05):
+        pass
+    req = SetParameters.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                            for k, v in sets.items()])
+    fut = cli.call_async(req)
+    rclpy.spin_until_future_complete(n, fut, timeout_sec=10.0)
+    ok = fut.result() is not None and all(r.successful for r in fut.result().results)
+    print('set ' + ('ok' if ok else 'FAILED'), file=sys.stderr, flush=True)
 def snap():
     out = {}
     for topic, _types in n.get_topic_names_and_types():
@@ -146,9 +161,15 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
     prof = yaml.safe_load((ROOT / "config/profiles/lab2.yaml").read_text())
     if size_m is not None:
         prof["/**/guidance"]["ros__parameters"]["size_m"] = size_m
+    plant_sets = {}
     for item in sets:
         key, value = item.split("=", 1)
         node, *path = key.split(".")
+        if node == "plant" and path[0] == "node":
+            # the plant's node.* settings are not profile parameters: the probe sets them
+            plant_sets[".".join(path)] = yaml.safe_load(value)
+            probe = True
+            continue
         d = prof.setdefault(f"/**/{node}", {}).setdefault("ros__parameters", {})
         for part in path[:-1]:
             d = d.setdefault(part, {})
@@ -166,9 +187,11 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
 
     def run_probe(domain):
         try:
-            r = subprocess.run([sys.executable, "-c", PROBE, "120"], capture_output=True,
-                               text=True, env=probe_env(domain), timeout=180)
+            r = subprocess.run([sys.executable, "-c", PROBE, "120", json.dumps(plant_sets)],
+                               capture_output=True, text=True, env=probe_env(domain),
+                               timeout=180)
             probe_out["graph"] = json.loads(r.stdout.strip().splitlines()[-1])
+            probe_out["set"] = r.stderr.strip()[-200:]
         except (subprocess.TimeoutExpired, IndexError, ValueError) as exc:
             probe_out["error"] = repr(exc)
     probe_thread = None
@@ -239,6 +262,7 @@ def run_4corner(size_m=None, controller="l1", handling="mrs", on_line=None, env=
             "step_cpu_us": step_us, "step_node_us": step_node_us,
             "window_s": (now_s - first[0]) if first is not None else float("nan"),
             "graph": probe_out.get("graph"), "probe_error": probe_out.get("error"),
+            "probe_set": probe_out.get("set"),
             "bag_counts": counts,
             "t_end_s": t_end,
             "steps": int(round(t_end * 100)), "wall_s": wall,
@@ -264,6 +288,8 @@ def main():
     r = run_4corner(args.size, args.controller, args.handling, until_sim_s=args.until_s,
                     probe=True, sets=args.set)
     load1 = os.getloadavg()
+    if r.get("probe_set"):
+        print(f"plant parameters set by the probe: {r['probe_set']}")
     t_sim, steps, last = r["t_end_s"], r["steps"], r["node_cpu_s"]
     print(f"lockstep run{' (' + ', '.join(args.set) + ')' if args.set else ''}: {t_sim:.1f} s "
           f"simulated, {steps} steps; plant's last progress line: "
@@ -303,8 +329,12 @@ def message_breakdown(r, steps):
     if not graph:
         print(f"\nno graph from the probe ({r.get('probe_error')}): messages per step only")
         graph = {}
-    print("\nmessages per simulated step, from the bag (topics the recorder skips, e.g. "
-          "/recorder/progress, /rosout, /parameter_events, are not in it):")
+    # the bag's own samples: state/truth is one a sample (the bag may run past the window)
+    truth = [n for t, n in counts.items() if t.endswith("/state/truth")]
+    steps = truth[0] if truth and truth[0] > 0 else steps
+    print(f"\nmessages per simulated step, from the bag ({steps} samples: its state/truth; "
+          "topics the recorder skips, e.g. /recorder/progress, /rosout, /parameter_events, "
+          "are not in it):")
     print(f"  {'topic':34s} {'msgs/step':>9s} {'subs':>4s} {'deliv/step':>10s}  subscribers")
     pubs = deliveries = 0.0
     per_node: dict = {}
