@@ -58,6 +58,11 @@ ap.add_argument("--cpus", default="")
 ap.add_argument("--switch-interval", type=float, default=0.0)
 ap.add_argument("--hops", action="store_true")
 ap.add_argument("--label", default="")
+ap.add_argument("--warmup", type=float, default=1.0,
+                help="the plant's statistics start after this much of the run (s; "
+                     "node.realtime_warmup_s)")
+ap.add_argument("--start-delay", type=float, default=1.0,
+                help="extra wait before the plant starts, after the others (s)")
 args = ap.parse_args()
 os.environ.setdefault("ROS_DOMAIN_ID", "229")  # outside the test suites' domains
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
@@ -74,7 +79,8 @@ cmds = {
     "guidance": ["csad_guidance", "four_corner", "--ros-args", *ns, *common],
     "plant": ["csad_plant", "plant", "--ros-args", *ns, "--params-file", prof,
               "-p", "node.mode:=realtime", "-p", f"node.realtime_loop:={args.loop}",
-              "-p", f"node.realtime_priority:={args.plant_priority}"],
+              "-p", f"node.realtime_priority:={args.plant_priority}",
+              "-p", f"node.realtime_warmup_s:={args.warmup}"],
 }
 if args.generalized:
     cmds["plant"] += ["-p", "thrusters.model:=generalized"]
@@ -119,11 +125,20 @@ def proc_sample(pid: int):
 
 
 procs = {}
-for name, c in cmds.items():
-    procs[name] = subprocess.Popen(["ros2", "run", *c], stdout=open(logs / f"{name}.log", "w"),
+
+
+def start(name):
+    procs[name] = subprocess.Popen(["ros2", "run", *cmds[name]],
+                                   stdout=open(logs / f"{name}.log", "w"),
                                    stderr=subprocess.STDOUT, start_new_session=True, env=env)
-    if name == "guidance":
-        time.sleep(1.0)
+
+
+# the plant last, as the graph's description starts it (csad_bringup.pipeline: the clock after
+# CLOCK_DELAY_S): the others, and this script's subscriptions, are matched before its first
+# sample (a node joining a running plant stalled its loop once, ~330 ms, measured)
+for name in cmds:
+    if name != "plant":
+        start(name)
 
 if args.priority:                 # this script's subscriptions too (its figures, its losses)
     from csad_common.realtime import set_fifo
@@ -170,6 +185,8 @@ if args.hops:
             st.add((clk.now().nanoseconds - (s.sec * 1_000_000_000 + s.nanosec)) * 1e-9)
         node.create_subscription(typ, "/csad/" + topic, cb, qos_profile_sensor_data)
 
+time.sleep(1.0 + args.start_delay)
+start("plant")
 pids, first, last, series = {}, {}, {}, {}
 t_start = time.monotonic()
 t_end = t_start + args.seconds + 3.0
@@ -235,7 +252,8 @@ print(f"  capture sample -> force received (every answer, applied or refused), w
       f"p50 {g('latency_run_p50_ms'):.2f} ms, p99 {g('latency_run_p99_ms'):.2f} ms, p99.9 "
       f"{g('latency_run_p999_ms'):.2f} ms, max {g('latency_run_max_ms'):.2f} ms; over 2 ms: "
       f"{g('latency_run_over_2ms', 0):.0f}, over 20 ms: {g('latency_run_over_20ms', 0):.0f} "
-      f"of {g('latency_run_n', 0):.0f}")
+      f"of {g('latency_run_n', 0):.0f}; the longest at t = {g('latency_run_max_at_s'):.1f} s "
+      f"(the longest period at {g('period_run_max_at_s'):.1f} s)")
 print(f"  100 Hz loop period, whole run: p50 {g('period_run_p50_ms'):.3f} ms, p99 "
       f"{g('period_run_p99_ms'):.3f} ms, max {g('period_run_max_ms'):.3f} ms, standard "
       f"deviation {g('period_run_std_ms'):.3f} ms; wake-up after the deadline p50 "
@@ -308,4 +326,5 @@ print(f"RESULT {args.label or '-'} {opts.replace(', ', ';')} rec={int(args.recor
       f"period_std={g('period_run_std_ms'):.3f} period_max={g('period_run_max_ms'):.2f} "
       f"wake_p99={g('wake_late_run_p99_ms'):.3f} lost={g('samples_lost', 0):.0f} "
       f"stale={g('refused_stale', 0):.0f} published={g('samples_published', 0):.0f} "
+      f"max_at={g('latency_run_max_at_s'):.1f}s period_max_at={g('period_run_max_at_s'):.1f}s "
       f"load={load[0]}")

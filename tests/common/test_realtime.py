@@ -274,3 +274,10 @@ def test_lockstep_nodes_get_no_priority_but_the_collector_policy(capsys):
         gc.set_threshold(*before)
     assert rt.simulated_time(_FakeNode(sim=False)) is False
     assert rt.simulated_time(object()) is False
+
+
+def test_run_stats_remember_when_the_maximum_happened():
+    s = rt.RunStats()
+    for i, x in enumerate((1e-3, 5e-3, 2e-3)):
+        s.add(x, at_s=float(i))
+    assert s.max_at_s == 1.0 and s.summary_ms("x")["x_max_at_s"] == 1.0

@@ -496,18 +496,22 @@ class RunStats:
         self.mean = 0.0
         self._m2 = 0.0
         self.max = -math.inf
+        self.max_at_s: float | None = None
         self.min = math.inf
         self.thresholds = tuple(thresholds_s)
         self.over = [0] * len(self.thresholds)
 
-    def add(self, x: float) -> None:
+    def add(self, x: float, at_s: float | None = None) -> None:
+        """One value; ``at_s`` (optional): when, kept for the maximum (``max_at_s``)."""
         if not math.isfinite(x):
             return
         self.n += 1
         d = x - self.mean
         self.mean += d / self.n
         self._m2 += d * (x - self.mean)
-        self.max = max(self.max, x)
+        if x > self.max:
+            self.max = x
+            self.max_at_s = at_s
         self.min = min(self.min, x)
         for i, t in enumerate(self.thresholds):
             if x > t:
@@ -555,6 +559,8 @@ class RunStats:
                f"{prefix}_n": self.n}
         for t, c in zip(self.thresholds, self.over):
             out[f"{prefix}_over_{1e3 * t:g}ms"] = c
+        if self.max_at_s is not None:
+            out[f"{prefix}_max_at_s"] = round(self.max_at_s, 3)
         return out
 
 
@@ -572,6 +578,7 @@ class RunStats:
             out.mean = self.mean + d * other.n / n
             out._m2 = self._m2 + other._m2 + d * d * self.n * other.n / n
         out.max = max(self.max, other.max)
+        out.max_at_s = self.max_at_s if self.max >= other.max else other.max_at_s
         out.min = min(self.min, other.min)
         return out
 

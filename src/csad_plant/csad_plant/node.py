@@ -331,7 +331,7 @@ class PlantNode(Node):
             age_s = ns_to_s(now_ns - stamp)
             if self.counts["samples"] >= self.warmup_samples:
                 self.latency.add(age_s)
-                self.latency_run.add(age_s)
+                self.latency_run.add(age_s, ns_to_s(now_ns - self._t0_ns))
             if verdict == rt.STALE:
                 self.counts["refused_stale"] += 1
                 self.last_refusal = (f"force answering a sample {1e3 * age_s:.1f} ms old "
@@ -411,7 +411,7 @@ class PlantNode(Node):
         warm = self.counts["samples"] >= self.warmup_samples
         if self._t_tick is not None and warm:
             self.period.add(t_wall - self._t_tick)
-            self.period_run.add(t_wall - self._t_tick)
+            self.period_run.add(t_wall - self._t_tick, self.plant.t)
         if tick is not None and warm:
             self.wake_late.add(tick.late_ns * 1e-9)
         self._t_tick = t_wall
