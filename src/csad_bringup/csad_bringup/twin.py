@@ -120,8 +120,8 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
     uses_cg = prof.controller.uses_cg
     t_end = max_time_s if max_time_s is not None else prof.metrics.max_time_s
     n_max = int(round(t_end * prof.plant.dynamics.rate_hz))
-    # the log: one flat array of doubles, a row of len(LOG_COLUMNS) a step (a list of tuples
-    # costs ten times the memory and its conversion at the end a second pass)
+    # the log: one flat array of doubles, a row of len(LOG_COLUMNS) a step (224 bytes; a list
+    # of tuples of float objects costs about 940 a row, and its conversion at the end a pass)
     rows = array("d") if log else None
     put = rows.extend if log else None
     switches = []
