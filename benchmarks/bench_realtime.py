@@ -305,6 +305,9 @@ for n in cmds:
                  f"{max(gcs['gc_pause_max_ms']):.2f} ms (gen 2: {gcs['gc_pause_max_ms'][2]:.2f}"
                  f"), over 1 ms {gcs['gc_pauses_over_1ms']}, over 10 ms "
                  f"{gcs['gc_pauses_over_10ms']}")
+        fr = [d for d in r.get("applied", []) if d.startswith("gc.freeze")]
+        if fr:
+            line += f"; {fr[0]}"
         if r.get("warnings"):
             line += f"; policy warnings: {'; '.join(r['warnings'])}"
     elif n != "recorder":

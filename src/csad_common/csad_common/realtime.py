@@ -307,16 +307,18 @@ def apply(config: RealtimePolicyConfig, *, name: str = "", warnings=None) -> App
                 warns.append(why)
             else:
                 done.append(f"SCHED_FIFO {config.priority}")
-        if config.gc == "freeze" or config.gc_threshold or config.report_dir:
-            gc_monitor()
         if config.gc_threshold:
             t = gc.get_threshold()
             gc.set_threshold(config.gc_threshold, t[1], t[2])
             done.append(f"gc threshold {config.gc_threshold}")
         if config.gc == "freeze":
+            t0 = time.monotonic_ns()
             gc.collect()
             gc.freeze()
-            done.append(f"gc.freeze ({gc.get_freeze_count()} objects)")
+            done.append(f"gc.freeze ({gc.get_freeze_count()} objects; the full collection "
+                        f"before it took {(time.monotonic_ns() - t0) * 1e-6:.1f} ms)")
+        if config.gc == "freeze" or config.gc_threshold or config.report_dir:
+            gc_monitor()                  # the run's collections (not the one above)
     except Exception as exc:  # noqa: BLE001 - a policy must never stop a node
         warns.append(f"policy stopped at an error: {type(exc).__name__}: {exc}")
     for w in warns:
