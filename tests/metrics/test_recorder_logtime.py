@@ -18,7 +18,6 @@ def test_without_a_clock_the_log_time_is_the_receive_time():
     lc = LogClock(W)
     assert lc.log_time("/a", 5 * S, receive_ns=123) == 123
     assert lc.log_time("/a", None, receive_ns=7) == 7         # no floor kept in real time
-    assert lc.progress_ns is None
 
 
 def test_a_stamp_in_the_window_is_the_log_time_else_the_clock():
@@ -30,7 +29,6 @@ def test_a_stamp_in_the_window_is_the_log_time_else_the_clock():
     assert lc.log_time("/metrics", None, receive_ns=0) == 1 * S            # unstamped
     assert lc.log_time("/late", 1 * S - 20 * MS, receive_ns=0) == 1 * S    # late: the clock
     assert lc.log_time("/future", 1 * S + W + 1, receive_ns=0) == 1 * S    # beyond: the clock
-    assert lc.progress_ns == 1 * S + W
 
 
 def test_per_topic_the_log_time_never_goes_backwards():
@@ -49,9 +47,7 @@ def test_a_clock_going_back_restarts_the_axis():
     lc.on_clock(5 * S)
     assert lc.log_time("/a", 5 * S + 90 * MS, 0) == 5 * S + 90 * MS
     lc.on_clock(0)                                  # the plant was reset to t = 0
-    assert lc.progress_ns is None
     assert lc.log_time("/a", 10 * MS, 0) == 10 * MS
-    assert lc.progress_ns == 10 * MS
 
 
 def test_a_zero_window_logs_at_the_newest_clock():

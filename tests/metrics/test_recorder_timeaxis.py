@@ -138,14 +138,14 @@ def test_in_lockstep_the_bag_keeps_the_samples_time_axis(ros, tmp_path):
         if topic == "/clock":
             clocks.append(st)
         elif clocks:
-            # never before the newest /clock recorded, never beyond its window
-            assert clocks[-1] <= t_log <= clocks[-1] + W, (topic, t_log, clocks[-1])
-        if topic == "/csad/metrics" and clocks:
-            assert t_log >= clocks[-1]                          # unstamped: at the clock
+            # the samples here are stamped at most 90 ms after their /clock: a log time is
+            # the stamp or the recorder's clock, within a clock period of the newest recorded
+            assert clocks[-1] - 100 * MS <= t_log <= clocks[-1] + 100 * MS, \
+                (topic, t_log, clocks[-1])
     # the slower /diagnostics publisher's earlier stamps do not take the topic back
     assert len(by["/diagnostics"]) == 12
-    # progress: the newest log time written, at most the newest sample
-    assert progress and progress == sorted(progress) and progress[-1] == 59 * 10 * MS
+    # progress: the newest /clock recorded
+    assert progress and progress == sorted(progress) and progress[-1] == 500 * MS
 
 
 def test_in_real_time_the_bag_logs_the_receive_time_as_before(ros, tmp_path):

@@ -7,8 +7,10 @@ the receive time, as it always was. In lockstep the plant publishes ``/clock`` o
 carries the stamp of its sample, so the receive time on the simulated clock would be a 10 Hz
 staircase. :class:`LogClock` keeps the axis at the samples' resolution:
 
-- ``clock``: the newest ``/clock`` the recorder has recorded (or, when it does not record
-  ``/clock``, its own simulated time at receipt);
+- ``clock``: the recorder's simulated time at receipt (rclpy's time source: the newest
+  ``/clock`` delivered, best effort, depth 1), the former log time. Not the newest ``/clock``
+  *recorded*: a lagging recorder drains its subscriptions' queues in no common order, so its
+  recorded ``/clock`` may be seconds behind the data it writes next (seen in a lab2 run);
 - a message whose first field is a header stamp (or a ``builtin_interfaces/Time``) stamped in
   ``[clock, clock + window]`` is logged at its stamp; any other (unstamped, stamped before the
   clock: late, or further ahead than ``window``) at ``clock``;
@@ -25,8 +27,8 @@ and then one stamped more than ``window`` ahead before the next ``/clock`` gets 
 log time, not the clock). ``window = 0`` logs everything at the newest ``/clock`` (the former
 rule, at the clock's resolution).
 
-``progress_ns``: the newest log time written since the axis (re)started, never below the newest
-``/clock``; the recorder publishes it on ``/recorder/progress`` (the plant's back-pressure).
+The recorder's ``/recorder/progress`` (the plant's back-pressure) stays the newest ``/clock`` it
+has *recorded*: what it has written, not what it has heard.
 """
 from __future__ import annotations
 
@@ -61,7 +63,6 @@ class LogClock:
 
     window_ns: int
     clock_ns: int | None = None
-    progress_ns: int | None = None
     _last: dict = field(default_factory=dict)       # topic -> its newest log time
 
     def __post_init__(self):
@@ -69,11 +70,10 @@ class LogClock:
             raise ValueError(f"log time window {self.window_ns} ns: must not be negative")
 
     def on_clock(self, clock_ns: int):
-        """A ``/clock`` (or, without one recorded, the recorder's simulated time): the base."""
+        """The recorder's simulated time (the newest ``/clock`` it heard): the base."""
         clock_ns = int(clock_ns)
         if self.clock_ns is not None and clock_ns < self.clock_ns:
             self._last.clear()                      # a reset: the axis starts again
-            self.progress_ns = None
         self.clock_ns = clock_ns
 
     def log_time(self, topic: str, stamp_ns: int | None, receive_ns: int) -> int:
@@ -88,8 +88,6 @@ class LogClock:
         if prev is not None and prev > t:
             t = prev
         self._last[topic] = t
-        if self.progress_ns is None or t > self.progress_ns:
-            self.progress_ns = t
         return t
 
 

@@ -8,9 +8,10 @@ Log time (csad_metrics.logtime, docs/LOCKSTEP.md "The bag's time axis"): in real
 receive time on the recorder's (wall) clock, as always. In lockstep (``use_sim_time``) the plant
 publishes ``/clock`` only every ``node.clock_period_s``; a message whose first field is a
 header stamp in ``[newest /clock, newest /clock + --stamp-window-s]`` is logged at its stamp,
-any other at the newest ``/clock``, and per topic the log time never goes backwards. The MCAP
-publish time is the log time. ``/recorder/progress`` is the newest log time written (the plant's
-back-pressure, csad_plant ``node.max_recorder_lag_s``).
+any other at the newest ``/clock`` (the recorder's simulated time, the former log time), and per
+topic the log time never goes backwards. The MCAP publish time is the log time.
+``/recorder/progress`` is the newest ``/clock`` recorded (the plant's back-pressure, csad_plant
+``node.max_recorder_lag_s``).
 """
 from __future__ import annotations
 
@@ -54,15 +55,16 @@ class Recorder(Node):
         self.failed = {}
         self.received = 0
         self.fatal: str | None = None        # the bag could not be written (disk full): stop
-        # the time axis (logtime.LogClock): on simulated time the newest /clock and the stamps;
-        # in real time the receive time, as always
+        # the time axis (logtime.LogClock): on simulated time the recorder's clock (the newest
+        # /clock heard) and the stamps; in real time the receive time, as always
         self.sim = bool(self.get_parameter("use_sim_time").value)
         self.log_clock = LogClock(s_to_ns(stamp_window_s))
         self.stamped: dict[str, bool] = {}          # topic -> its messages start with a stamp
-        # progress for the lockstep plant: the newest log time written, so that a plant can
-        # wait for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
+        # progress for the lockstep plant: the newest /clock recorded, so that a plant can wait
+        # for the recorder instead of outrunning it (csad_plant node.max_recorder_lag_s)
         from rosgraph_msgs.msg import Clock
         self._clock_cls = Clock
+        self.last_clock_ns: int | None = None
         self._progress_sent_ns: int | None = None
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
@@ -138,11 +140,7 @@ class Recorder(Node):
         lc = self.log_clock
         stamp = cdr_stamp_ns(data) if self.stamped.get(topic) else None
         if self.sim:
-            if topic == "/clock":
-                if stamp is not None:
-                    lc.on_clock(stamp)
-            elif "/clock" not in self.subs:
-                lc.on_clock(now)                    # no /clock recorded: the node's own
+            lc.on_clock(now)
         t_log = lc.log_time(topic, stamp, now)
         try:
             self.bag.write(topic, t_log, data)
@@ -150,13 +148,14 @@ class Recorder(Node):
             self.fatal = self.fatal or str(exc)
             return
         self.received += 1
-        if topic == "/clock" and lc.progress_ns is not None and (
-                self._progress_sent_ns is None
-                or abs(lc.progress_ns - self._progress_sent_ns) >= PROGRESS_EVERY_NS):
-            self._progress()
+        if topic == "/clock" and stamp is not None:
+            self.last_clock_ns = stamp
+            if self._progress_sent_ns is None or \
+                    abs(stamp - self._progress_sent_ns) >= PROGRESS_EVERY_NS:
+                self._progress()
 
     def _progress(self):
-        t = self.log_clock.progress_ns
+        t = self.last_clock_ns
         if t is not None:
             self._progress_sent_ns = t
             self.pub_progress.publish(self._clock_cls(clock=ns_to_stamp(t)))
