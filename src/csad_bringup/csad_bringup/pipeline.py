@@ -37,7 +37,7 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from csad_common.paramfile import ros_parameters
+from csad_common.paramfile import core_parameters, ros_parameters
 from csad_model.config import ConfigError, build
 
 from .profiles import FEEDBACKS, PipelineConfig, profile_path
@@ -330,7 +330,8 @@ def check(profile: str) -> Pipeline:
         from csad_model.config import build as build_config
         from csad_thrusters.config import AllocatorConfig
         try:
-            build_config(AllocatorConfig, ros_parameters(pipe.profile_path, "allocator"))
+            build_config(AllocatorConfig,
+                         core_parameters(ros_parameters(pipe.profile_path, "allocator")))
         except ConfigError as exc:
             raise ConfigError(f"profile {pipe.profile_path.name}, node allocator: {exc}") \
                 from None

@@ -10,7 +10,7 @@ from csad_control.config import ControlConfig
 from csad_estimator.config import EstimatorConfig
 from csad_guidance.core import GuidanceConfig
 from csad_metrics.config import MetricsConfig
-from csad_common.paramfile import ros_parameters
+from csad_common.paramfile import core_parameters, ros_parameters
 from csad_model.config import ConfigError, build, param
 from csad_plant.config import PlantConfig
 
@@ -82,7 +82,7 @@ def load_profile(name_or_path: str, **overrides) -> Profile:
     for node, cls in (("plant", PlantConfig), ("estimator", EstimatorConfig),
                       ("controller", ControlConfig), ("guidance", GuidanceConfig),
                       ("metrics", MetricsConfig), ("pipeline", PipelineConfig)):
-        values = ros_parameters(path, node)
+        values = core_parameters(ros_parameters(path, node))
         values.update(overrides.get(node, {}))
         try:
             parts[node] = build(cls, values)

@@ -247,10 +247,10 @@ def run(profile: Profile | str = "lab2", *, law: str | None = None, handling: st
 
 def allocator_config(profile_path, overrides=None):
     """The allocator's configuration from a profile file's ``allocator`` block."""
-    from csad_common.paramfile import ros_parameters
+    from csad_common.paramfile import core_parameters, ros_parameters
     from csad_model.config import build
     from csad_thrusters.config import AllocatorConfig
-    values = ros_parameters(profile_path, "allocator")
+    values = core_parameters(ros_parameters(profile_path, "allocator"))
     values.update(overrides or {})
     return build(AllocatorConfig, values)
 

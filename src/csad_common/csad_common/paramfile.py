@@ -32,3 +32,11 @@ def ros_parameters(path: str | Path, node_name: str) -> dict:
         if isinstance(block, dict) and isinstance(block.get("ros__parameters"), dict):
             out.update(flatten(block["ros__parameters"]))
     return out
+
+
+def core_parameters(values: dict) -> dict:
+    """``values`` without the node-level ``node.*`` settings: what a node's core
+    configuration (``csad_model.config.build``) takes. A profile may set ``node.*`` for a node
+    (e.g. ``allocator.node.per_thruster_topics``); the node declares and validates those
+    itself when it starts."""
+    return {k: v for k, v in values.items() if not (k == "node" or k.startswith("node."))}
