@@ -24,7 +24,7 @@ from csad_common import diagnostics as dg
 from csad_common import fastsub
 from csad_common.msgs import finite
 from csad_common.params import ConfigParameters
-from csad_common.qos import DATA, DIAG, LATCHED
+from csad_common.qos import DATA, DIAG, LATCHED, REALTIME_INPUT
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, ns_to_s, s_to_ns
@@ -52,7 +52,10 @@ class GuidanceNode(Node):
         self.pub_done = self.create_publisher(Bool, "guidance/complete", LATCHED)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
         # raw: the callback takes the CDR bytes and decodes them (csad_common.fastsub)
-        self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, DATA,
+        # real time: the newest estimates, not a backlog (as the estimator's and controller's
+        # inputs); lockstep keeps the deep reliable queue (there every message counts)
+        qos_in = DATA if self.get_parameter("use_sim_time").value else REALTIME_INPUT
+        self.sub = self.create_subscription(Odometry, "state/estimate", self._on_estimate, qos_in,
                                             raw=True)
         self.ready = ReadyAnnouncer(self, [self.sub])
         self.create_service(Trigger, "~/start", self._start)

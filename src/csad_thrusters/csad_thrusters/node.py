@@ -49,7 +49,7 @@ from csad_common import diagnostics as dg
 from csad_common import stamps
 from csad_common.msgs import BODY, stamp_to_ns, wrench_to_tau
 from csad_common.params import ConfigParameters
-from csad_common.qos import DATA, DIAG
+from csad_common.qos import DATA, DIAG, REALTIME_INPUT
 from csad_common.ready import ReadyAnnouncer
 from csad_common.spin import run as run_node
 from csad_model.config import param
@@ -110,7 +110,10 @@ class AllocatorNode(Node):
         self.pub_js = self.create_publisher(JointState, "thrusters/command", DATA)
         self.pub_att = self.create_publisher(WrenchStamped, "control/tau_attained", DATA)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
-        self.sub = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, DATA)
+        # real time: the newest forces, not a backlog (as the estimator's and controller's
+        # inputs); lockstep keeps the deep reliable queue (there every message counts)
+        qos_in = DATA if self.get_parameter("use_sim_time").value else REALTIME_INPUT
+        self.sub = self.create_subscription(WrenchStamped, "control/tau", self._on_tau, qos_in)
         self.sub_diag = self.create_subscription(DiagnosticArray, "/diagnostics",
                                                  self._on_diagnostics, DIAG)
         self.ready = ReadyAnnouncer(self, [self.sub])
