@@ -6,8 +6,9 @@ the applied force with its stamp are there (and the truth / governed reference /
 command when expected). The per-thruster command (``thrusters/command``, stamped with the force
 it answers) feeds the headline metrics' per-thruster figures (csad_metrics.core).
 
-Given the clock (``now_ns``: the live node's clock at receipt, or a bag's log time, which is the
-recorder's clock at receipt), a message stamped more than ``max_future_ns`` ahead of it is
+Given the clock (``now_ns``: the live node's clock at receipt, or a bag's log time: the
+recorder's clock at receipt, or on simulated time the stamp within the recorder's window ahead
+of it, csad_metrics.logtime), a message stamped more than ``max_future_ns`` ahead of it is
 refused and counted (csad_common.stamps, the one stamp policy): taken, it would become the
 latest processed stamp and every true sample after it would be ignored as old. A message older
 than the last processed stamp is ignored (as for every stream); a per-thruster command that is

@@ -54,8 +54,10 @@ def find_bag(path: Path) -> Path:
 def load_run(path, *, namespace: str | None = None, propeller=None) -> RunLog:
     """Read a bag (or a run directory holding ``bag/`` and ``summary.json``).
 
-    The join gets each message's log time (the recorder's clock at receipt) as its clock, so
-    a message stamped ahead of it is refused as the live metrics node refused it.
+    The join gets each message's log time as its clock (the recorder's clock at receipt, or on
+    simulated time the message's stamp when it lies within the recorder's stamp window ahead
+    of that clock: csad_metrics.logtime), so a message stamped ahead of it is refused as the
+    live metrics node refused it.
     ``propeller`` (csad_thrusters.config.PropellerConfig) of the shaft power: default the one
     the run's summary.json names (``metrics.thrusters.propeller``), else the thrusters'
     defaults (the live node's default)."""
