@@ -243,6 +243,11 @@ class Gateway:
             job.finish(key, value, errors)
 
         def step(responses):
+            if job.abandoned:
+                # the app was told this part did not answer: send it nothing more (a set
+                # sent after that would change a node behind the app's back)
+                gen.close()
+                return
             try:
                 futures = gen.send(responses)
             except StopIteration as stop:

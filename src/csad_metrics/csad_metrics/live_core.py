@@ -300,8 +300,10 @@ class Job:
             self.abandoned = True
             parts, errors = dict(self.parts), list(self.errors)
         if not finished:
-            errors += [f"{k} did not answer within {timeout_s:g} s" for k, v in parts.items()
-                       if v is None]
+            late = (" (a change already sent may still take effect: read it back)"
+                    if self.kind == "set" else "")
+            errors += [f"{k} did not answer within {timeout_s:g} s{late}"
+                       for k, v in parts.items() if v is None]
             if self.starting:
                 errors.append(f"the bridge did not start the request within {timeout_s:g} s")
         return {k: v for k, v in parts.items() if v is not None}, errors
