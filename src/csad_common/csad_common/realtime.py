@@ -640,12 +640,19 @@ class SampleLedger:
         self.pending: OrderedDict = OrderedDict()
         self.published = self.answered = self.lost = self.stale = self.other = 0
         self.stale_max_age_ns = 0
+        self.expired_ns = None       # the newest stamp counted lost: an answer to it is stale
 
     def publish(self, stamp_ns: int) -> None:
-        self.pending[int(stamp_ns)] = True
+        stamp_ns = int(stamp_ns)
+        if stamp_ns in self.pending:
+            # the same stamp again (the clock repeated or stepped back): the earlier sample
+            # can no longer be told from this one; it counts as lost, so the sum holds
+            self.lost += 1
+        self.pending[stamp_ns] = True
         self.published += 1
         while len(self.pending) > self.capacity:
-            self.pending.popitem(last=False)
+            stamp, _ = self.pending.popitem(last=False)
+            self.expired_ns = stamp if self.expired_ns is None else max(self.expired_ns, stamp)
             self.lost += 1
 
     def expire(self, now_ns: int) -> int:
@@ -656,6 +663,7 @@ class SampleLedger:
             if now_ns - stamp <= self.max_age_ns:
                 break
             self.pending.popitem(last=False)
+            self.expired_ns = stamp if self.expired_ns is None else max(self.expired_ns, stamp)
             n += 1
         self.lost += n
         return n
@@ -665,7 +673,12 @@ class SampleLedger:
         the limit: refuse it), FRESH (the answer to a pending sample) or OTHER (fresh, but no
         pending sample has this stamp)."""
         age = now_ns - stamp_ns
-        if age > self.max_age_ns:
+        stamp_ns = int(stamp_ns)
+        # a sample already counted lost is stale whatever the clock read when its answer came
+        # (the loop thread may expire it between the answer's arrival and this verdict)
+        expired = (self.expired_ns is not None and stamp_ns <= self.expired_ns
+                   and stamp_ns not in self.pending)
+        if age > self.max_age_ns or expired:
             self.stale += 1
             self.stale_max_age_ns = max(self.stale_max_age_ns, age)
             return STALE

@@ -259,12 +259,18 @@ class PlantNode(Node):
         self._next_diag_ns = t_ns + s_to_ns(npc.diagnostics_period_s)
         c = self.counts
         level, msg = dg.OK, "running"
+        # stale forces (real time) WARN in the report after they happened, not for the rest
+        # of the run: one at start-up must not hide what comes later; the count stays
+        stale_new = 0
+        if not self.lockstep:
+            stale_new = c["refused_stale"] - self._stale_reported
+            self._stale_reported = c["refused_stale"]
         if c["timeouts"]:
             level, msg = dg.ERROR, f"{c['timeouts']} lockstep answers missing (timed out)"
         elif self.plant.timed_out:
             level, msg = dg.WARN, "no thrust command: thrust set to zero"
         elif (c["refused_nonfinite"] or c["refused_frame"] or c["refused_future"]
-              or c.get("refused_stale")):
+              or stale_new):
             level, msg = dg.WARN, f"commands refused: {self.last_refusal}"
         elif self.plant.clamped:
             level, msg = dg.WARN, (f"{self.plant.clamped} commands beyond the physical bound "
@@ -305,6 +311,7 @@ class PlantNode(Node):
         self._t0_ns = self.get_clock().now().nanoseconds
         self._rt_lock = threading.Lock()        # the plant's state: loop thread vs executor
         self.counts["refused_stale"] = 0
+        self._stale_reported = 0
         self.ledger = rt.SampleLedger(s_to_ns(npc.max_force_age_s))
         self.latency_run = rt.RunStats(thresholds_s=(0.002, 0.02))
         self.period_run = rt.RunStats()
