@@ -18,6 +18,8 @@ from __future__ import annotations
 
 import json
 import math
+import tempfile
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,6 +41,67 @@ class Sample:
     truth: tuple | None = None          # (eta, nu)
     reference: tuple | None = None
     thrusters: tuple | None = None      # (thrust_n, alpha_rad), six each
+
+
+class RowSpool:
+    """The metrics rows of a run (``metrics.csv``), spooled to an unnamed temporary file as
+    doubles: the live node's memory stays flat over a run of any length (a list of row tuples
+    grew about 100 MB per 1000 s simulated at 100 Hz with six thrusters). Rows read back are
+    the same floats, bit for bit. Supports what the join's users ask of a row list: ``len``,
+    truth value, ``[0]`` / ``[-1]`` and iteration."""
+
+    _CHUNK_ROWS = 4096
+
+    def __init__(self):
+        self._file = tempfile.TemporaryFile()
+        self._n = 0
+        self._width = None
+        self._first = self._last = None
+
+    def append(self, row):
+        values = array("d", row)
+        if self._width is None:
+            self._width = len(values)
+        elif len(values) != self._width:
+            raise ValueError(f"a metrics row of {len(values)} values, not {self._width}")
+        values.tofile(self._file)
+        self._n += 1
+        if self._first is None:
+            self._first = tuple(values)
+        self._last = tuple(values)
+
+    def __len__(self):
+        return self._n
+
+    def __bool__(self):
+        return self._n > 0
+
+    def __getitem__(self, i):
+        if self._n and i in (0, -self._n):
+            return self._first
+        if self._n and i in (-1, self._n - 1):
+            return self._last
+        raise IndexError("a RowSpool gives its first and last row only; iterate for the rest")
+
+    def __iter__(self):
+        f = self._file
+        f.flush()
+        end = f.tell()
+        f.seek(0)
+        try:
+            left = self._n
+            while left > 0:
+                k = min(left, self._CHUNK_ROWS)
+                chunk = array("d")
+                chunk.fromfile(f, k * self._width)
+                for j in range(k):
+                    yield tuple(chunk[j * self._width:(j + 1) * self._width])
+                left -= k
+        finally:
+            f.seek(end)
+
+    def close(self):
+        self._file.close()
 
 
 @dataclass
@@ -232,7 +295,7 @@ class MetricsJoin:
             summary.update(extra)
         (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
         with open(run_dir / "metrics.csv", "w") as f:
-            f.write("t_s," + ",".join(LABELS) + "\n")
+            f.write("t_s," + ",".join(self.target.labels()) + "\n")
             for r in self.rows:
                 f.write(",".join(repr(float(x)) for x in r) + "\n")
         return summary

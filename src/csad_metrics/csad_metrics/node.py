@@ -39,7 +39,7 @@ from csad_model.timebase import join_ns
 from csad_thrusters.msgs import command_from_msg
 
 from .config import MetricsConfig
-from .join import MetricsJoin
+from .join import MetricsJoin, RowSpool
 
 #: This many samples waiting with none complete is reported (2 s of a 100 Hz graph): an input
 #: the join expects is not coming.
@@ -67,7 +67,8 @@ class MetricsNode(Node):
         self.join = MetricsJoin(expect_truth=npc.truth, expect_reference=npc.reference,
                                 expect_thrusters=npc.thrusters,
                                 max_future_ns=s_to_ns(npc.max_future_s),
-                                propeller=self.params.config.propeller)
+                                propeller=self.params.config.propeller,
+                                rows=RowSpool())     # flat memory over any length of run
         self._warned = 0
         self.pub = self.create_publisher(Float64MultiArray, "metrics", DATA)
         self.pub_done = self.create_publisher(Bool, "metrics/complete", LATCHED)
