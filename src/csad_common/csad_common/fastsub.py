@@ -29,7 +29,7 @@ from csad_model.frames import quat_to_yaw, yaw_to_quat
 
 from . import cdr
 from .cdr import CdrError
-from .msgs import BODY, WORLD
+from .msgs import BODY, WORLD, leg_label
 
 _RAW = (bytes, bytearray, memoryview)
 __all__ = ["CdrError", "Serialized", "pose_stamped", "wrench_stamped", "odometry",
@@ -159,15 +159,7 @@ def target_state(f: cdr.TrajectoryFields):
     eta = (tr[0], tr[1], _yaw(tr[3:7]))
     v = p.velocities[0] if p.velocities else _ZERO6
     a = p.accelerations[0] if p.accelerations else _ZERO6
-    leg, done = 0, False
-    label = f.joint_names[0] if f.joint_names else ""
-    if label.startswith("leg:"):
-        parts = label.split(":")
-        try:
-            leg = int(parts[1])
-        except (IndexError, ValueError):
-            leg = 0
-        done = len(parts) > 2 and parts[2] == "done"
+    leg, done = leg_label(f.joint_names[0] if f.joint_names else "")
     return eta, (v[0], v[1], v[5]), (a[0], a[1], a[5]), leg, done
 
 

@@ -118,6 +118,20 @@ def target_msg(eta, deta, ddeta, stamp, label: str = "") -> MultiDOFJointTraject
     return m
 
 
+def leg_label(label: str) -> tuple[int, bool]:
+    """(leg, done) of a target's ``joint_names[0]``: ``leg:<k>`` or ``leg:<k>:done``
+    (docs/CONTRACT.md); anything else is leg 0, not done."""
+    leg, done = 0, False
+    if label.startswith("leg:"):
+        parts = label.split(":")
+        try:
+            leg = int(parts[1])
+        except (IndexError, ValueError):
+            leg = 0
+        done = len(parts) > 2 and parts[2] == "done"
+    return leg, done
+
+
 def target_from_msg(m: MultiDOFJointTrajectory):
     """(eta, deta, ddeta, leg, done) from a target message."""
     p = m.points[0]
@@ -126,15 +140,7 @@ def target_from_msg(m: MultiDOFJointTrajectory):
     eta = (tr.translation.x, tr.translation.y, quat_to_yaw(r.x, r.y, r.z, r.w))
     v = p.velocities[0] if p.velocities else Twist()
     a = p.accelerations[0] if p.accelerations else Twist()
-    leg, done = 0, False
-    label = m.joint_names[0] if m.joint_names else ""
-    if label.startswith("leg:"):
-        parts = label.split(":")
-        try:
-            leg = int(parts[1])
-        except (IndexError, ValueError):
-            leg = 0
-        done = len(parts) > 2 and parts[2] == "done"
+    leg, done = leg_label(m.joint_names[0] if m.joint_names else "")
     return (eta, (v.linear.x, v.linear.y, v.angular.z), (a.linear.x, a.linear.y, a.angular.z),
             leg, done)
 
