@@ -11,6 +11,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 
+def executor_of(*nodes):
+    """A SingleThreadedExecutor holding ``nodes`` (the in-process tests' usual set-up)."""
+    from rclpy.executors import SingleThreadedExecutor
+    ex = SingleThreadedExecutor()
+    for n in nodes:
+        ex.add_node(n)
+    return ex
+
+
 def spin_until(executor, cond, timeout_s: float = 10.0, *, step_s: float = 0.02) -> bool:
     """Spin ``executor`` until ``cond()`` is true or ``timeout_s`` passes; returns ``cond()``.
 

@@ -5,19 +5,11 @@ import pytest
 from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
 
 from csad_common.msgs import ns_to_stamp, odom_msg, target_msg, wrench_msg
-from rosutil import spin_until
+from rosutil import executor_of as _executor, spin_until
 
 pytestmark = pytest.mark.ros
 
 ZERO = (0.0, 0.0, 0.0)
-
-
-def _executor(*nodes):
-    from rclpy.executors import SingleThreadedExecutor
-    ex = SingleThreadedExecutor()
-    for n in nodes:
-        ex.add_node(n)
-    return ex
 
 
 def test_best_effort_estimates_and_targets_drive_the_realtime_controller(ros):
