@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import importlib
 import math
-import struct
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from csad_common import msgdefs
+from csad_common import cdr, msgdefs
 from csad_model.config import build, param
 from csad_model.timebase import join_ns, split_ns
 
@@ -310,19 +309,9 @@ class Job:
 
 
 # ------------------------------------------------------------------------- messages
-def _cdr_end(data: bytes) -> str:
-    if len(data) < 4:
-        raise ValueError("CDR message too short")
-    return "<" if data[1] == 1 else ">"
-
-
 def clock_ns(data: bytes) -> int:
     """The time of a serialized rosgraph_msgs/Clock (builtin_interfaces/Time), in ns."""
-    end = _cdr_end(data)
-    if len(data) < 12:
-        raise ValueError("CDR Clock too short")
-    sec, nsec = struct.unpack_from(end + "iI", data, 4)
-    return join_ns(sec, nsec)
+    return join_ns(*cdr.clock(data))         # csad_common.cdr (CdrError is a ValueError)
 
 
 def yaw_of(qx: float, qy: float, qz: float, qw: float) -> float:

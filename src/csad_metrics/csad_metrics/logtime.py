@@ -32,9 +32,9 @@ has *recorded*: what it has written, not what it has heard.
 """
 from __future__ import annotations
 
-import struct
 from dataclasses import dataclass, field
 
+from csad_common import cdr
 from csad_model.timebase import join_ns
 
 #: The first field types whose CDR value is a time at the start of the message.
@@ -50,10 +50,10 @@ def stamped_type(first_field_type: str) -> bool:
 def cdr_stamp_ns(data: bytes) -> int | None:
     """The time at the start of a serialized message (after the 4-byte CDR encapsulation:
     ``int32 sec, uint32 nanosec``, the header's stamp), in ns; None for a message too short."""
-    if len(data) < 12:
+    try:
+        return join_ns(*cdr.clock(data))    # a Clock is that leading builtin_interfaces/Time
+    except cdr.CdrError:
         return None
-    sec, nsec = struct.unpack_from("<iI" if data[1] == 1 else ">iI", data, 4)
-    return join_ns(sec, nsec)
 
 
 @dataclass
