@@ -36,10 +36,11 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
+from csad_common import cdr
 from csad_common import diagnostics as dg
+from csad_common import fastsub
 from csad_common import realtime as rt
-from csad_common.msgs import (BODY, finite, ns_to_stamp, odom_msg, pose_msg, stamp_to_ns,
-                              wrench_to_tau)
+from csad_common.msgs import BODY, WORLD, finite, ns_to_stamp, stamp_to_ns, wrench_to_tau
 from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED, REALTIME_INPUT
 from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
@@ -47,6 +48,7 @@ from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, li
 from csad_common.spin import run as run_node
 from csad_common.stamps import FUTURE, check_stamp, ns_to_s, s_to_ns
 
+from csad_model.frames import yaw_to_quat
 from csad_thrusters.dynamics import status_values as thruster_status_values
 from csad_thrusters.msgs import command_from_msg, state_msg
 
@@ -54,7 +56,19 @@ from . import lockstep as ls
 from .config import PlantConfig, PlantNodeConfig
 from .core import Plant
 
-__all__ = ["PlantNode", "PlantNodeConfig", "main"]
+__all__ = ["PlantNode", "PlantNodeConfig", "main", "pose_cdr"]
+
+
+class PoseStampedCdr(fastsub.Serialized):
+    msg_type = PoseStamped
+
+
+def pose_cdr(eta_ned, sec: int, nanosec: int, quat=None) -> PoseStampedCdr:
+    """``msgs.pose_msg(eta_ned, stamp)`` as CDR bytes; ``quat`` (x, y, z, w), when given,
+    replaces the orientation (a quaternion fault's raw quaternion)."""
+    q = yaw_to_quat(float(eta_ned[2])) if quat is None else tuple(float(v) for v in quat)
+    return PoseStampedCdr(cdr.encode_pose_stamped(
+        sec, nanosec, WORLD, (float(eta_ned[0]), float(eta_ned[1]), 0.0), q))
 
 
 class PlantNode(Node):
@@ -226,31 +240,51 @@ class PlantNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish_sample(self, stamp):
+        """The messages of one sample, stamped ``stamp``. Real time: the pose (and the
+        thesis' measurement) first, the latency chain starts there; before it only the
+        thrusters' status when a failure starts or ends (the allocator reconfigures before it
+        answers this sample); the truth, the thrusters' state and the fault reports after.
+        Lockstep keeps its order (truth, thrusters, status, faults, pose, measurement). The
+        pose and the odometries are pre-serialized (csad_common.cdr: the bytes rclpy would
+        send for msgs.pose_msg / odom_msg, tests/plant/test_plant_sample_order.py)."""
         p = self.plant
         meas, started = p.measure()
-        self.pub_truth.publish(odom_msg(p.eta, p.nu, stamp))
-        if self.six and p.thruster_out is not None:
-            out = p.thruster_out
-            self.pub_thr.publish(state_msg(out.alpha_rad, out.n_rps, out.thrust_n, stamp))
-            if out.started or out.ended:
-                # before the pose: the allocator reconfigures before it answers this sample
+        sec, nsec = stamp.sec, stamp.nanosec
+        out = p.thruster_out if self.six else None
+        if self.lockstep:
+            self.pub_truth.publish(fastsub.odom_cdr(p.eta, p.nu, sec, nsec))
+            if out is not None:
+                self.pub_thr.publish(state_msg(out.alpha_rad, out.n_rps, out.thrust_n, stamp))
+                if out.started or out.ended:
+                    self._thruster_status(stamp)
+            self._publish_faults(started, stamp)
+            self._publish_measurement(meas, sec, nsec)
+        else:
+            if out is not None and (out.started or out.ended):
                 self._thruster_status(stamp)
+            self._publish_measurement(meas, sec, nsec)
+            self.pub_truth.publish(fastsub.odom_cdr(p.eta, p.nu, sec, nsec))
+            if out is not None:
+                self.pub_thr.publish(state_msg(out.alpha_rad, out.n_rps, out.thrust_n, stamp))
+            self._publish_faults(started, stamp)
+        self.counts["samples"] += 1
+        return meas
+
+    def _publish_measurement(self, meas, sec, nsec):
+        """qualisys/pose (a quaternion fault: the raw, bad quaternion) and sim/measurement."""
+        if meas is None:
+            return
+        self.pub_pose.publish(pose_cdr(meas.eta_ned, sec, nsec, meas.quat))
+        if meas.nu_body is not None:
+            self.pub_meas.publish(fastsub.odom_cdr(meas.eta_ned, meas.nu_body, sec, nsec))
+
+    def _publish_faults(self, started, stamp):
         for f in started:
             self.counts["faults"] += 1
             self.pub_diag.publish(dg.array(stamp, dg.status(
                 "csad/plant/fault", dg.WARN, f"{f.kind} injected", {
                     "type": f.kind, "start_s": f.start_s, "duration_s": f.duration_s,
                     "size_m": f.size_m, "scripted": f.scripted})))
-        if meas is not None:
-            pose = pose_msg(meas.eta_ned, stamp)
-            if meas.quat is not None:         # a quaternion fault: the raw (bad) quaternion
-                o = pose.pose.orientation
-                o.x, o.y, o.z, o.w = (float(v) for v in meas.quat)
-            self.pub_pose.publish(pose)
-            if meas.nu_body is not None:
-                self.pub_meas.publish(odom_msg(meas.eta_ned, meas.nu_body, stamp))
-        self.counts["samples"] += 1
-        return meas
 
     def _health(self, stamp, t_ns):
         if t_ns < self._next_diag_ns:
