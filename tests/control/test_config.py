@@ -19,6 +19,25 @@ def test_law_and_handling_are_refused_by_their_choices_with_the_reason():
         build(ControlConfig, {"handling": "mrs+gc"})
 
 
+def test_a_config_built_directly_refuses_an_unknown_law_or_handling():
+    """``ControlConfig(law="l2")`` (not through build, e.g. a script or a test) is refused with
+    the same reason as the parameter path, and so is ``dataclasses.replace``; the core never
+    sees an unknown law."""
+    from csad_control.core import Controller
+    with pytest.raises(ConfigError, match="unknown law 'l2'; expected one of npnv, nplv, l1, ii"):
+        Controller(ControlConfig(law="l2"))
+    with pytest.raises(ConfigError, match="unknown handling 'gc'"):
+        ControlConfig(handling="gc")
+    with pytest.raises(ConfigError, match="unknown law 'L1'"):
+        dataclasses.replace(ControlConfig(), law="L1")
+    with pytest.raises(ConfigError, match="expected a string"):
+        ControlConfig(law=1)
+    for law in LAWS:
+        for handling in HANDLINGS:
+            cfg = ControlConfig(law=law, handling=handling)
+            assert (cfg.law, cfg.handling) == (law, handling)
+
+
 def test_the_choices_are_the_one_list_of_laws_handlings_and_sources():
     """The spec's choices are the module's tuples (what the core dispatches on), so there is
     no second list to keep in step."""
@@ -29,8 +48,9 @@ def test_the_choices_are_the_one_list_of_laws_handlings_and_sources():
 
 
 def test_no_cross_field_check_repeats_the_choices():
-    """ControlConfig has no validate() of its own: the choices are not checked a second time
-    (IIGains keeps its cross-field check of phi_ratio, which no single field can do)."""
+    """ControlConfig has no validate() of its own: no cross-field check repeats the choices
+    (its __post_init__ applies the fields' own specs, for a config built directly; IIGains
+    keeps its cross-field check of phi_ratio, which no single field can do)."""
     assert not hasattr(ControlConfig, "validate")
     cfg = build(ControlConfig, {"law": "ii", "handling": "mrs+cg", "attained.source": "topic"})
     assert (cfg.law, cfg.handling, cfg.attained.source) == ("ii", "mrs+cg", "topic")

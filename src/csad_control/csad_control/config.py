@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from csad_model.config import ConfigError, param
+from csad_model.config import ConfigError, check_value, param, specs
 
 LAWS = ("npnv", "nplv", "l1", "ii")
 HANDLINGS = ("none", "mrs", "cg", "mrs+cg")
@@ -159,8 +159,12 @@ class ControlConfig:
 
     attained: AttainedConfig = AttainedConfig()
 
-    # ``law`` and ``handling`` are checked once, by their ``choices`` (csad_model.config.build
-    # and the node's parameter sets both check them there); the core relies on it.
+    # ``law`` and ``handling`` are checked by their ``choices`` (csad_model.config.build and
+    # the node's parameter sets check them there) and, for a config built directly
+    # (``ControlConfig(law="l2")``), by the same specs here; the core relies on it.
+    def __post_init__(self):
+        for spec in _CHOICE_SPECS:
+            check_value(spec, getattr(self, spec.name))
 
     @property
     def uses_mrs(self) -> bool:
@@ -169,3 +173,7 @@ class ControlConfig:
     @property
     def uses_cg(self) -> bool:
         return self.handling in ("cg", "mrs+cg")
+
+
+#: the specs of ControlConfig's law and handling (its __post_init__ checks them)
+_CHOICE_SPECS = tuple(s for s in specs(ControlConfig) if s.name in ("law", "handling"))
