@@ -14,7 +14,8 @@ prints them, with each process's CPU time and memory growth.
 Remedies to A/B (csad_common.realtime; README "Real time"):
   --loop thread|timer   the plant's loop: a thread on absolute deadlines (default) or the old
                         rclpy wall timer in the executor
-  --gc default|freeze   every process's collector (CSAD_RT_GC)
+  --gc freeze|off       every process's collector (CSAD_RT_GC; not given: the real-time
+                        default, freeze)
   --priority N          every thread of every process under SCHED_FIFO N (CSAD_RT_PRIORITY)
   --plant-priority N    the plant's loop thread only, SCHED_FIFO N (node.realtime_priority)
   --cpus LIST           CPU affinity of every process (CSAD_RT_CPUS)
@@ -51,7 +52,9 @@ ap.add_argument("--generalized", action="store_true",
                 help="the generalized force instead (lab2 before issue 17; no allocator)")
 ap.add_argument("--six", action="store_true", help=argparse.SUPPRESS)   # the default now
 ap.add_argument("--loop", choices=("thread", "timer"), default="thread")
-ap.add_argument("--gc", choices=("default", "freeze"), default="default")
+ap.add_argument("--gc", choices=("freeze", "off"), default=None,
+                help="CSAD_RT_GC of every node; not given: the nodes' real-time default "
+                     "(freeze, csad_common.realtime)")
 ap.add_argument("--priority", type=int, default=0)
 ap.add_argument("--plant-priority", type=int, default=0)
 ap.add_argument("--cpus", default="")
@@ -68,9 +71,11 @@ os.environ.setdefault("ROS_DOMAIN_ID", "229")  # outside the test suites' domain
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 prof = str(ROOT / "config/profiles/lab2.yaml")
 logs = Path(tempfile.mkdtemp(prefix="bench_rt_"))
-env = dict(os.environ, CSAD_RT_REPORT=str(logs), CSAD_RT_GC=args.gc,
+env = dict(os.environ, CSAD_RT_REPORT=str(logs),
            CSAD_RT_PRIORITY=str(args.priority), CSAD_RT_CPUS=args.cpus,
            CSAD_RT_SWITCH_INTERVAL_S=str(args.switch_interval))
+if args.gc:
+    env["CSAD_RT_GC"] = args.gc
 ns = ["-r", "__ns:=/csad"]
 common = ["--params-file", prof, "-p", "use_sim_time:=false"]
 cmds = {
@@ -242,7 +247,7 @@ def g(k, default=float("nan")):
 
 
 load = open("/proc/loadavg").read().split()[:3]
-opts = (f"loop {args.loop}, gc {args.gc}, priority {args.priority or '-'}, plant loop "
+opts = (f"loop {args.loop}, gc {args.gc or 'freeze (default)'}, priority {args.priority or '-'}, plant loop "
         f"priority {args.plant_priority or '-'}, cpus {args.cpus or 'any'}"
         f"{', switch interval ' + str(args.switch_interval) if args.switch_interval else ''}")
 print(f"\nreal-time mode, {g('t_s'):.0f} s, {'with' if args.recorder else 'without'} the "

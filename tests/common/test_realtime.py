@@ -21,13 +21,58 @@ def test_nothing_asked_touches_nothing():
     assert rt.apply_from_env(env={"CSAD_RT_GC": "", "OTHER": "1"}) is None
 
 
+def test_a_realtime_node_freezes_the_collector_unless_told_otherwise():
+    """CSAD_RT_GC=freeze is the real-time default (a node on the wall clock); an explicit value
+    wins; lockstep nodes get nothing unasked; the policy is said once, in one line."""
+    lines = []
+    frozen = gc.get_freeze_count()
+    try:
+        out = rt.apply_from_env(_FakeNode(sim=False), env={}, log=lines.append)
+        assert out.config.gc == "freeze" and out.defaults == ("gc",)
+        assert any(d.startswith("gc.freeze") for d in out.done)
+        assert gc.get_freeze_count() > 0
+        assert len(lines) == 1 and "normal scheduler" in lines[0] \
+            and "gc.freeze after start-up (the real-time default" in lines[0]
+        gc.unfreeze()
+        for off in ("off", "default"):
+            lines.clear()
+            out = rt.apply_from_env(_FakeNode(sim=False), env={"CSAD_RT_GC": off},
+                                    log=lines.append)
+            assert out.config.gc == off and out.defaults == ()
+            assert not any(d.startswith("gc.freeze") for d in out.done)
+            assert gc.get_freeze_count() == 0
+            assert lines == [f"real-time process policy: normal scheduler (SCHED_FIFO is "
+                             f"opt-in: CSAD_RT_PRIORITY); Python's collector untouched "
+                             f"(CSAD_RT_GC={off})"]
+        # a refused value: the real-time default, with the warning
+        lines.clear()
+        out = rt.apply_from_env(_FakeNode(sim=False), env={"CSAD_RT_GC": "thaw"},
+                                log=lines.append)
+        assert out.config.gc == "freeze" and out.defaults == ("gc",)
+        assert any("CSAD_RT_GC" in w for w in out.warnings) and "1 warning(s)" in lines[0]
+        gc.unfreeze()
+        # lockstep (simulated time) and no node: nothing unasked
+        assert rt.apply_from_env(_FakeNode(sim=True), env={}, log=lines.append) is None
+        assert rt.apply_from_env("plant", env={}) is None
+        assert gc.get_freeze_count() == 0
+        # a refused SCHED_FIFO reads as the normal scheduler
+        fake = rt.Applied(rt.RealtimePolicyConfig(priority=50), [], ["SCHED_FIFO refused"])
+        assert "normal scheduler (SCHED_FIFO 50 asked and refused" in rt.policy_line(fake)
+        ok = rt.Applied(rt.RealtimePolicyConfig(priority=50), ["SCHED_FIFO 50"], [])
+        assert rt.policy_line(ok).startswith("real-time process policy: SCHED_FIFO 50")
+    finally:
+        gc.unfreeze()
+        if frozen:
+            gc.freeze()
+
+
 def test_env_values_are_checked_and_a_bad_one_is_refused_with_its_name():
     cfg, warns = rt.config_from_env({"CSAD_RT_GC": "freeze", "CSAD_RT_PRIORITY": "40",
                                      "CSAD_RT_CPUS": "0-1", "CSAD_RT_SWITCH_INTERVAL_S": "0.001"})
     assert warns == []
     assert (cfg.gc, cfg.priority, cfg.cpus, cfg.switch_interval_s) == ("freeze", 40, "0-1",
                                                                        0.001)
-    cfg, warns = rt.config_from_env({"CSAD_RT_GC": "off", "CSAD_RT_PRIORITY": "120",
+    cfg, warns = rt.config_from_env({"CSAD_RT_GC": "thaw", "CSAD_RT_PRIORITY": "120",
                                      "CSAD_RT_CPUS": "a", "CSAD_RT_GC_THRESHOLD": "x"})
     assert cfg == rt.RealtimePolicyConfig()          # every bad one left at its default
     text = " | ".join(warns)

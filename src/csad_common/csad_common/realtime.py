@@ -1,19 +1,22 @@
 """A process policy for real-time runs, and the pieces of a real-time loop (no rclpy here).
 
 The policy (:func:`apply_from_env`, called once by ``csad_common.spin.run`` after the node is
-built) is off unless asked: each knob is an environment variable, so it reaches every node of a
-run through ``ros2 run``, ``scripts/run_4corner.sh --realtime``, a launch file or a vessel
-computer's service file alike (``CSAD_RT_PRIORITY=50 CSAD_RT_GC=freeze scripts/run_4corner.sh
---realtime``). A knob that is refused (a bad value) or fails (no permission for SCHED_FIFO, a CPU
-that does not exist) prints one warning on stderr naming it and the reason, and the node runs
-without it: never fatal.
+built): each knob is an environment variable, so it reaches every node of a run through ``ros2
+run``, ``scripts/run_4corner.sh --realtime``, a launch file or a vessel computer's service file
+alike (``CSAD_RT_PRIORITY=50 scripts/run_4corner.sh --realtime``). A node on the wall clock
+(real time) gets ``CSAD_RT_GC=freeze`` unless the variable says otherwise, and logs once the
+policy it got (:func:`policy_line`); SCHED_FIFO, the affinity and the rest are off unless asked;
+a node on simulated time (lockstep) gets nothing unless asked. A knob that is refused (a bad
+value) or fails (no permission for SCHED_FIFO, a CPU that does not exist) prints one warning on
+stderr naming it and the reason, and the node runs without it: never fatal.
 
 ``CSAD_RT_GC``
-    ``default`` (Python's collector as it is) or ``freeze``: after start-up, one full
-    collection and :func:`gc.freeze`, so the start-up objects (rclpy, the message types, numpy,
-    the node: some 10^5 objects) leave the collector's generations; a later full collection
-    walks only what the run created, and pauses a few hundred microseconds instead of tens of
-    milliseconds (measured: benchmarks/bench_realtime.py prints the pauses of every process).
+    ``freeze`` (the real-time default): after start-up, one full collection and
+    :func:`gc.freeze`, so the start-up objects (rclpy, the message types, numpy, the node: some
+    10^5 objects) leave the collector's generations; a later full collection walks only what
+    the run created, and pauses a few hundred microseconds instead of tens of milliseconds
+    (measured: benchmarks/bench_gc.py, benchmarks/bench_realtime.py prints the pauses of every
+    process). ``off`` or ``default``: Python's collector as it is (the lockstep default).
 ``CSAD_RT_GC_THRESHOLD``
     the youngest generation's threshold (Python's: 700 allocations); 0 = unchanged.
 ``CSAD_RT_PRIORITY``
@@ -82,9 +85,9 @@ def parse_cpus(text: str) -> tuple:
 class RealtimePolicyConfig:
     """The process policy of a real-time run (environment ``CSAD_RT_*``, see the module)."""
 
-    gc: str = param("default", "garbage collector: default (untouched) or freeze (a full "
-                    "collection and gc.freeze() once the node is built)",
-                    choices=("default", "freeze"))
+    gc: str = param("default", "garbage collector: default or off (untouched) or freeze (a "
+                    "full collection and gc.freeze() once the node is built; what a real-time "
+                    "node gets when CSAD_RT_GC is not set)", choices=("default", "off", "freeze"))
     gc_threshold: int = param(0, "threshold of the youngest generation (allocations); 0 = "
                               "Python's", lo=0, hi=10**7)
     priority: int = param(0, "SCHED_FIFO priority of every thread (1..98); 0 = the normal "
@@ -102,11 +105,20 @@ class RealtimePolicyConfig:
         return self != RealtimePolicyConfig()
 
 
-def config_from_env(env=None) -> tuple[RealtimePolicyConfig, list[str]]:
+#: What a real-time node (on the wall clock) gets for a variable that is not set.
+REALTIME_DEFAULTS = {"gc": "freeze"}
+
+
+def config_from_env(env=None, *, realtime: bool = False
+                    ) -> tuple[RealtimePolicyConfig, list[str]]:
     """The policy the environment asks for, and a warning per refused variable (that variable
-    is left at its default; the others still apply)."""
+    is left at its default; the others still apply). ``realtime``: the defaults of a node on
+    the wall clock (:data:`REALTIME_DEFAULTS`: ``gc`` freeze) for the variables not set (or
+    refused); an explicit value wins."""
     env = os.environ if env is None else env
     values, warns = {}, []
+    if realtime:
+        values.update(REALTIME_DEFAULTS)
     for field, var in ENV.items():
         raw = env.get(var)
         if raw is None or raw.strip() == "":
@@ -279,6 +291,7 @@ class Applied:
     done: list
     warnings: list
     name: str = ""
+    defaults: tuple = ()     # the fields a real-time node got by default (not set in CSAD_RT_*)
 
 
 def _warn(msg: str) -> None:
@@ -339,25 +352,65 @@ def simulated_time(node) -> bool:
         return False
 
 
-def apply_from_env(node=None, env=None) -> Applied | None:
+def apply_from_env(node=None, env=None, *, log=None) -> Applied | None:
     """The policy of ``CSAD_RT_*`` applied to this process (``node``: the process's node, or
-    its name); None when none is asked (nothing is touched then). A node on simulated time
-    (lockstep: CPU-bound by design) gets no SCHED_FIFO priority and no affinity: under
-    SCHED_FIFO a lockstep graph would take the machine; its collector policy applies."""
+    its name). A node (an object) on the wall clock is a real-time node: it gets the
+    real-time defaults (:data:`REALTIME_DEFAULTS`) and says once what it got
+    (:func:`policy_line`, to ``log``: a callable taking a line, by default the node's logger
+    at INFO). Otherwise None when nothing is asked (nothing is touched then). A node on
+    simulated time (lockstep: CPU-bound by design) gets no SCHED_FIFO priority and no
+    affinity: under SCHED_FIFO a lockstep graph would take the machine; its collector policy
+    applies (what is asked: no default)."""
+    is_node = node is not None and not isinstance(node, str)
+    realtime = is_node and not simulated_time(node)
     try:
-        config, warns = config_from_env(env)
+        config, warns = config_from_env(env, realtime=realtime)
     except Exception as exc:  # noqa: BLE001
         _warn(f"policy not applied: {exc}")
         return None
-    if not config.asked and not warns:
+    if not realtime and not config.asked and not warns:
         return None
     name = node if isinstance(node, str) or node is None else node.get_name()
-    if (config.priority or config.cpus) and node is not None and not isinstance(node, str) \
-            and simulated_time(node):
+    if (config.priority or config.cpus) and is_node and not realtime:
         warns.append("lockstep (simulated time): CSAD_RT_PRIORITY and CSAD_RT_CPUS are for "
                      "real-time runs; not applied")
         config = replace(config, priority=0, cpus="")
-    return apply(config, name=name or "", warnings=warns)
+    out = apply(config, name=name or "", warnings=warns)
+    if realtime:
+        env = os.environ if env is None else env
+        out.defaults = tuple(f for f in REALTIME_DEFAULTS if not (env.get(ENV[f]) or "").strip()
+                             or any(w.startswith(ENV[f] + "=") for w in warns))
+        line = policy_line(out)
+        try:
+            (log or node.get_logger().info)(line)
+        except Exception:  # noqa: BLE001 - a node without a logger
+            _warn(line)
+    return out
+
+
+def policy_line(applied: Applied) -> str:
+    """One line: the scheduler, the collector and the rest a process got (not what was asked:
+    a refused SCHED_FIFO reads 'normal scheduler')."""
+    c = applied.config
+    done = " ".join(applied.done)
+    if c.priority and f"SCHED_FIFO {c.priority}" in applied.done:
+        sched = f"SCHED_FIFO {c.priority} (CSAD_RT_PRIORITY)"
+    elif c.priority:
+        sched = f"normal scheduler (SCHED_FIFO {c.priority} asked and refused: see the warning)"
+    else:
+        sched = "normal scheduler (SCHED_FIFO is opt-in: CSAD_RT_PRIORITY)"
+    if c.gc == "freeze" and "gc.freeze" in done:
+        coll = "gc.freeze after start-up" + (" (the real-time default; CSAD_RT_GC=off for "
+                                             "none)" if "gc" in applied.defaults else "")
+    elif c.gc == "freeze":
+        coll = "gc.freeze asked, not done (see the warning)"
+    else:
+        coll = f"Python's collector untouched (CSAD_RT_GC={c.gc})"
+    parts = [sched, coll]
+    rest = [d for d in applied.done if not d.startswith(("SCHED_FIFO", "gc.freeze"))]
+    parts += rest
+    return (f"real-time process policy: {'; '.join(parts)}"
+            + (f"; {len(applied.warnings)} warning(s) on stderr" if applied.warnings else ""))
 
 
 def write_report(applied: Applied, path: str | None = None) -> str | None:
