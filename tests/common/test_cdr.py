@@ -539,3 +539,20 @@ def test_encoders_refuse_what_cannot_be_encoded():
         cdr.encode_wrench_stamped(0, 0, "a", ("x", 0.0, 0.0), (0.0,) * 3)
     with pytest.raises((ValueError, TypeError)):
         fastsub.wrench_cdr(("x", 0.0, 0.0), 0, 0)
+
+
+# ------------------------------------------------------------------ the leading stamp
+@pytest.mark.parametrize("kind", sorted(k for k in TYPES if k != "clock"))
+def test_clock_reads_the_header_stamp_of_any_stamped_message(kind):
+    """A std_msgs/Header begins with its builtin_interfaces/Time, as a Clock does: cdr.clock is
+    the one reader of a stamped message's header stamp (the recorder's log time uses it,
+    csad_metrics.logtime.cdr_stamp_ns), in either byte order, whatever the rest holds."""
+    r = random.Random(7)
+    for _ in range(30):
+        m = TYPES[kind][0](r)
+        want = (m.header.stamp.sec, m.header.stamp.nanosec)
+        assert cdr.clock(serialize_message(m)) == want
+        assert cdr.clock(write(m, order=">")) == want
+        assert cdr.clock(write(m, pad=0xEE)) == want
+    with pytest.raises(CdrError, match="12 needed"):
+        cdr.clock(serialize_message(m)[:11])

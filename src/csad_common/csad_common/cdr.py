@@ -283,7 +283,9 @@ def joint_state(data) -> JointStateFields:
 
 
 def clock(data) -> tuple:
-    """(sec, nanosec) of a rosgraph_msgs/Clock."""
+    """(sec, nanosec) of a rosgraph_msgs/Clock, and the header stamp of any message that
+    begins with a std_msgs/Header (its leading builtin_interfaces/Time: PoseStamped,
+    Odometry, ...; the recorder's log time reads it so, ``csad_metrics.logtime``)."""
     c, n = _begin(data)
     if n < 12:
         raise CdrError(f"CDR Clock of {n} bytes: 12 needed")
