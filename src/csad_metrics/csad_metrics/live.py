@@ -116,8 +116,9 @@ class Gateway:
     at all then), so it is not asked for: it is an empty array of its declared type.
     """
 
-    def __init__(self, node: Node, own_names, timeout_s: float, report):
+    def __init__(self, node: Node, own_names, timeout_s: float, report, guard=None):
         self.node = node
+        self.guard = guard or (lambda fn: fn)   # the bridge's containment of a bug
         self.timeout_s = timeout_s
         self.report = report                    # called on the ROS side only
         self.own = set(own_names)
@@ -147,7 +148,7 @@ class Gateway:
         conditions). A node in no executor yet answers nothing: the jobs time out."""
         ex = self.node.executor
         if ex is not None:
-            ex.create_task(self._drain)
+            ex.create_task(self.guard(self._drain))
 
     def get(self, names):
         """foxglove Parameters of ``names`` (every parameter of every node when empty) and the
@@ -417,19 +418,78 @@ class _Listener:
         return None
 
 
+class ReaderSource:
+    """The bridge's messages from readers of its own (standalone ``live``: any graph, a bag
+    replay): a ROS subscription per watched topic on a node in no executor (never dispatched
+    per message; :meth:`take` takes what each holds at the send rate)."""
+
+    def __init__(self, bridge):
+        self.bridge = bridge
+        self.subs = {}              # topic -> ROS subscription (on the reader node)
+        self.readers = Node(READER_NODE, start_parameter_services=False)
+
+    def own_names(self):
+        return [self.readers.get_fully_qualified_name()]
+
+    def serves(self, topic: str) -> bool:
+        return True
+
+    def follow(self, want) -> set:
+        """Readers for exactly the ``want`` topics; returns the topics it reads."""
+        b = self.bridge
+        for topic in set(want) - set(self.subs):
+            _ch, _spec, cls = b.channels[topic]
+            infos = b.get_publishers_info_by_topic(topic)
+            latched = core.is_latched(
+                "transient_local" if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                else "volatile" for i in infos)
+            qos = reader_qos(core.reader_depth(topic, latched, b.config), latched)
+            # no callback runs: the reader node is in no executor, take() takes its messages
+            self.subs[topic] = self.readers.create_subscription(
+                cls, topic, lambda _data: None, qos, raw=True)
+        for topic in set(self.subs) - set(want):
+            self.readers.destroy_subscription(self.subs.pop(topic))
+        return set(self.subs)
+
+    def take(self):
+        """(topic, message) of what each reader holds, in core.send_order."""
+        for topic in core.send_order(self.subs):
+            sub = self.subs[topic]
+            with sub.handle:
+                while True:
+                    taken = sub.handle.take_message(sub.msg_type, True)
+                    if taken is None:
+                        break
+                    yield topic, taken[0]
+
+    def close(self):
+        self.follow(())
+        self.readers.destroy_node()
+
+
 class LiveBridge(Node):
+    """The Foxglove server in front of the graph. Its messages come from ``source``: its own
+    readers (None: :class:`ReaderSource`, the standalone ``live``) or the recorder's
+    deliveries (a :class:`csad_metrics.live_core.Tap`: ``record --live``, no reader added to
+    the graph; only the recorded topics are served). ``contain_errors``: an exception in one
+    of its callbacks is counted (``counts['internal']``) and logged instead of raised (in the
+    recorder's process, where it must never end the recording)."""
+
     def __init__(self, host: str = "127.0.0.1", port: int = 8765, ns: str = "/csad",
-                 config: core.LiveConfig | None = None, **kwargs):
+                 config: core.LiveConfig | None = None, source=None,
+                 contain_errors: bool = False, **kwargs):
         super().__init__("live", **kwargs)
         self.config = config = config or core.LiveConfig()
         self.ns = ns.rstrip("/")
         self.lock = threading.Lock()
-        self.counts = {"messages": 0, "errors": 0, "channels": 0, "unservable": 0}
+        self.counts = {"messages": 0, "errors": 0, "channels": 0, "unservable": 0,
+                       "internal": 0}
         self.errors: list[str] = []
+        self.contain_errors = contain_errors
         self.param_subs: set[str] = set()
         self.channels = {}          # topic -> (foxglove Channel, ChannelSpec)
-        self.subs = {}              # topic -> ROS subscription (on the reader node)
-        self.readers = Node(READER_NODE, start_parameter_services=False)
+        self.source = ReaderSource(self) if source is None else source
+        self.followed: set[str] = set()     # the topics the source keeps for the app
         self.unservable = {}        # topic -> reason
         self.fg_services = {}          # name -> type
         self.clock_ns = None
@@ -438,9 +498,11 @@ class LiveBridge(Node):
         self.scene_topics = {f"{self.ns}/{v}": k for k, v in core.SCENE_INPUTS.items()}
         self.trail = core.Trail()
         self.outline = core.outline_body(SHIP_L, SHIP_B)
-        self.gateway = Gateway(self, [self.get_fully_qualified_name(),
-                                      self.readers.get_fully_qualified_name()],
-                               config.request_timeout_s, self.report)
+        own = [self.get_fully_qualified_name()]
+        if hasattr(self.source, "own_names"):
+            own += self.source.own_names()
+        self.gateway = Gateway(self, own, config.request_timeout_s, self.report,
+                               guard=self._guard)
         self.ctx = foxglove.Context()
         self.server = foxglove.start_server(
             name="csad-dp", host=host, port=port, context=self.ctx,
@@ -454,12 +516,31 @@ class LiveBridge(Node):
         # always: no traffic while nobody changes a parameter, and a reader made when the app
         # subscribes would miss the changes made while DDS matches it
         self.create_subscription(interface_class("rcl_interfaces/msg/ParameterEvent"),
-                                 "/parameter_events", self._on_parameter_event, 100)
+                                 "/parameter_events", self._guard(self._on_parameter_event),
+                                 100)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._discover()
-        self.create_timer(config.discovery_period_s, self._discover, clock=steady)
-        self.create_timer(1.0 / config.send_hz, self._send, clock=steady)
-        self.create_timer(1.0 / config.scene_hz, self._publish_scene, clock=steady)
+        self.create_timer(config.discovery_period_s, self._guard(self._discover), clock=steady)
+        self.create_timer(1.0 / config.send_hz, self._guard(self._send), clock=steady)
+        self.create_timer(1.0 / config.scene_hz, self._guard(self._publish_scene),
+                          clock=steady)
+
+    def _guard(self, fn):
+        """``fn`` as a callback: with ``contain_errors`` an exception is counted and logged
+        (the first ones, then every 100th), never raised into the executor."""
+        if not self.contain_errors:
+            return fn
+
+        def guarded(*args):
+            try:
+                return fn(*args)
+            except Exception as exc:  # noqa: BLE001 - a bug of the view must not end the host
+                self.counts["internal"] += 1
+                n = self.counts["internal"]
+                if n <= 5 or n % 100 == 0:
+                    self.get_logger().error(f"live view: {getattr(fn, '__name__', fn)}: "
+                                            f"{type(exc).__name__}: {exc} ({n} so far)")
+        return guarded
 
     # ---------------------------------------------------------------- graph -> channels
     @property
@@ -482,7 +563,8 @@ class LiveBridge(Node):
         seen = set()
         for topic, types in self.get_topic_names_and_types():
             seen.add(topic)
-            if topic in self.channels or topic in self.unservable:
+            if topic in self.channels or topic in self.unservable or \
+                    not self.source.serves(topic):
                 continue
             try:
                 spec = core.channel_spec(topic, types[0])
@@ -498,9 +580,11 @@ class LiveBridge(Node):
                                                 data=spec.schema.encode()))
             self.channels[topic] = (ch, spec, cls)
             self.counts["channels"] += 1
-        for topic in [t for t in self.channels if t not in seen]:
-            self._unsubscribe(topic)
+        gone = [t for t in self.channels if t not in seen]
+        for topic in gone:
             self.channels.pop(topic)[0].close()
+        if gone:
+            self._reconcile()
         self._discover_services()
 
     def _discover_services(self):
@@ -552,42 +636,22 @@ class LiveBridge(Node):
         return want
 
     def _reconcile(self):
-        """Readers for exactly the watched topics (none while no app watches)."""
+        """The source follows exactly the watched topics (none while no app watches)."""
         want = self._wanted()
         if want:                                       # an app watches: /clock is its time
             want.update(t for t in ("/clock",) if t in self.channels)
-        for topic in want - set(self.subs):
-            _ch, _spec, cls = self.channels[topic]
-            infos = self.get_publishers_info_by_topic(topic)
-            latched = core.is_latched(
-                "transient_local" if i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL
-                else "volatile" for i in infos)
-            qos = reader_qos(core.reader_depth(topic, latched, self.config), latched)
-            # no callback runs: the reader node is in no executor, _send takes its messages
-            self.subs[topic] = self.readers.create_subscription(
-                cls, topic, lambda _data: None, qos, raw=True)
-        for topic in set(self.subs) - want:
-            self._unsubscribe(topic)
-
-    def _unsubscribe(self, topic):
-        sub = self.subs.pop(topic, None)
-        if sub is not None:
-            self.readers.destroy_subscription(sub)
-        if topic in self.scene_topics:
-            self.latest.pop(self.scene_topics[topic], None)
+        followed = self.source.follow(want)
+        for topic in self.followed - followed:
+            if topic in self.scene_topics:
+                self.latest.pop(self.scene_topics[topic], None)
+        self.followed = followed
 
     def _send(self):
-        """At ``send_hz``: readers for the watched topics, then what each holds to the app
-        (/clock first, its newest time to the Time capability)."""
+        """At ``send_hz``: the source follows the watched topics, then what it holds goes to
+        the app (/clock first, its newest time to the Time capability)."""
         self._reconcile()
-        for topic in core.send_order(self.subs):
-            sub = self.subs[topic]
-            with sub.handle:
-                while True:
-                    taken = sub.handle.take_message(sub.msg_type, True)
-                    if taken is None:
-                        break
-                    self._on_msg(topic, taken[0])
+        for topic, data in self.source.take():
+            self._on_msg(topic, data)
         self._broadcast_time()
 
     def _broadcast_time(self):
@@ -664,14 +728,16 @@ class LiveBridge(Node):
 
     def close(self):
         self.server.stop()
-        for topic in list(self.subs):
-            self._unsubscribe(topic)
-        self.readers.destroy_node()
+        if hasattr(self.source, "close"):
+            self.source.close()
+        else:
+            self.source.follow(())
 
 
-def address_line(host: str, port: int, url: str | None) -> str:
+def address_line(host: str, port: int, url: str | None, who: str = "live") -> str:
+    """The line a run script shows: ``<who>: ws://HOST:PORT (open in Foxglove: ...)``."""
     where = url or "Open connection > Foxglove WebSocket"
-    return f"live: ws://{host}:{port} (open in Foxglove: {where}; layout {LAYOUT})"
+    return f"{who}: ws://{host}:{port} (open in Foxglove: {where}; layout {LAYOUT})"
 
 
 def main(argv=None):

@@ -9,6 +9,7 @@ then the ROS parameter name (which may hold dots itself), e.g. ``/csad/controlle
 """
 from __future__ import annotations
 
+import collections
 import importlib
 import math
 import threading
@@ -51,12 +52,13 @@ TYPE_WORDS = {BOOL: "a bool", INTEGER: "an integer", DOUBLE: "a number", STRING:
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 
 
-def exposure_warning(host: str) -> str | None:
-    """The warning for a bind address other than the loopback one (None for loopback)."""
+def exposure_warning(host: str, option: str = "--host") -> str | None:
+    """The warning for a bind address other than the loopback one (None for loopback);
+    ``option`` names the command line's option (``--live-host`` for the recorder)."""
     if host in LOCAL_HOSTS:
         return None
-    return (f"live: warning: --host {host} exposes the whole ROS graph (every topic, parameter "
-            "changes, guidance start/stop) to anyone who can reach this address")
+    return (f"live: warning: {option} {host} exposes the whole ROS graph (every topic, "
+            "parameter changes, guidance start/stop) to anyone who can reach this address")
 
 
 class LiveError(ValueError):
@@ -108,6 +110,74 @@ def send_order(topics) -> list:
     """The order the topics are read at a send: /clock first, so every message of the send is
     stamped with the newest simulated time and log times never go back."""
     return sorted(topics, key=lambda t: (t != "/clock", t))
+
+
+class Tap:
+    """The live view's message source inside the recorder (``record --live``): the recorder's
+    own deliveries (every recorded topic, raw, reliable), so the view adds no reader to the
+    graph. The rules of the bridge's readers (:func:`reader_depth`, :func:`send_order`):
+
+    - the recorder offers a message only for a topic in :attr:`into` (its one dict membership
+      test per message: with no app watching, :attr:`into` holds only the latched topics,
+      which publish rarely); the tap keeps the newest message of a watched stream, every
+      message (up to ``event_depth``) of an event topic;
+    - a latched topic's last ``event_depth`` messages are kept even while nobody watches (a
+      transient-local reader made when the app subscribes would get them from DDS), and a
+      watch starts with them;
+    - :meth:`take` hands over what it holds, /clock first, at the bridge's send rate.
+
+    No rclpy, no locks: the recorder and the bridge run on one executor's thread.
+    """
+
+    def __init__(self, config: LiveConfig | None = None):
+        self.config = config or LiveConfig()
+        self.into: dict[str, tuple] = {}      # topic -> the deques a message goes into
+        self.known: dict[str, bool] = {}      # recorded topic -> latched
+        self.watched: dict[str, collections.deque] = {}
+        self.history: dict[str, collections.deque] = {}   # latched topic -> its last messages
+
+    def add_topic(self, topic: str, latched: bool):
+        """A topic the recorder records (it can be served); ``latched``: transient local."""
+        self.known[topic] = bool(latched)
+        if latched:
+            self.history[topic] = collections.deque(maxlen=self.config.event_depth)
+            self._route()
+
+    def serves(self, topic: str) -> bool:
+        return topic in self.known
+
+    def offer(self, topic: str, data: bytes):
+        """A message the recorder has written (only called for a topic in :attr:`into`)."""
+        for q in self.into[topic]:
+            q.append(data)
+
+    def follow(self, want) -> set:
+        """Keep the messages of exactly the ``want`` topics that it can serve (the others are
+        dropped with what they held); returns the topics it follows."""
+        want = {t for t in want if t in self.known}
+        for topic in set(self.watched) - want:
+            del self.watched[topic]
+        for topic in want - set(self.watched):
+            depth = reader_depth(topic, self.known[topic], self.config)
+            self.watched[topic] = collections.deque(self.history.get(topic, ()), maxlen=depth)
+        self._route()
+        return set(self.watched)
+
+    def _route(self):
+        route = {}
+        for topic in set(self.watched) | set(self.history):
+            route[topic] = tuple(q for q in (self.watched.get(topic), self.history.get(topic))
+                                 if q is not None)
+        # in place: the recorder holds this very dict
+        self.into.clear()
+        self.into.update(route)
+
+    def take(self):
+        """(topic, message) of everything held, in :func:`send_order`; it holds none after."""
+        for topic in send_order(self.watched):
+            q = self.watched[topic]
+            while q:
+                yield topic, q.popleft()
 
 
 # ------------------------------------------------------------------------- channels

@@ -12,6 +12,15 @@ any other at the newest ``/clock`` (the recorder's simulated time, the former lo
 topic the log time never goes backwards. The MCAP publish time is the log time.
 ``/recorder/progress`` is the newest ``/clock`` recorded (the plant's back-pressure, csad_plant
 ``node.max_recorder_lag_s``).
+
+``--live [--live-host H] [--live-port P] [--live-send-hz HZ]``: the recorder's process also
+serves the Foxglove app (csad_metrics.live.LiveBridge, the channels, Time, Parameters, Services
+and scene of ``ros2 run csad_metrics live``), fed by the recorder's own deliveries through a
+tap (csad_metrics.live_core.Tap): no reader added to the graph. The tap is offered a message
+after it is written, only for a topic an app watches (one dict membership test otherwise), and
+never changes what is written; an exception on the live side is counted, logged and reported
+at the end, never ends the recording. Prints ``recorder: ws://HOST:PORT (open in Foxglove:
+...)`` (a view that cannot start is reported; the recording goes on without it).
 """
 from __future__ import annotations
 
@@ -47,8 +56,13 @@ PROGRESS_EVERY_NS = 500_000_000
 
 class Recorder(Node):
     def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
-                 stamp_window_s=DEFAULT_MAX_FUTURE_S, **kwargs):
+                 stamp_window_s=DEFAULT_MAX_FUTURE_S, tap=None, **kwargs):
         super().__init__("recorder", **kwargs)
+        # the live view's tap (live_core.Tap) or None; tap_into is its dict of the topics it
+        # takes (the one membership test per message)
+        self.tap = tap
+        self.tap_into = tap.into if tap is not None else {}
+        self.tap_errors = 0
         self.bag = BagWriter(out_dir, split_s=split_s)
         self.only = set(topics) if topics else None
         self.subs = {}
@@ -127,6 +141,9 @@ class Recorder(Node):
             self.stamped[topic] = stamped_type(next(iter(fields.values()), ""))
             self.subs[topic] = self.create_subscription(
                 cls, topic, lambda data, t=topic: self._on_msg(t, data), qos, raw=True)
+            if self.tap is not None:
+                self._tap_call(self.tap.add_topic, topic,
+                               qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
 
     def _announce_topics(self):
         """What it records: "*" or the topics, then "!topic" for each it cannot record."""
@@ -148,11 +165,23 @@ class Recorder(Node):
             self.fatal = self.fatal or str(exc)
             return
         self.received += 1
+        if topic in self.tap_into:          # an app watches it (or it is latched): after the write
+            self._tap_call(self.tap.offer, topic, data)
         if topic == "/clock" and stamp is not None:
             self.last_clock_ns = stamp
             if self._progress_sent_ns is None or \
                     abs(stamp - self._progress_sent_ns) >= PROGRESS_EVERY_NS:
                 self._progress()
+
+    def _tap_call(self, fn, *args):
+        """The live side's call: an exception is counted and logged, never raised here."""
+        try:
+            fn(*args)
+        except Exception as exc:  # noqa: BLE001 - the recording goes on
+            self.tap_errors += 1
+            if self.tap_errors <= 5 or self.tap_errors % 1000 == 0:
+                self.get_logger().error(f"live tap: {type(exc).__name__}: {exc} "
+                                        f"({self.tap_errors} so far)")
 
     def _progress(self):
         t = self.last_clock_ns
@@ -172,6 +201,44 @@ class Recorder(Node):
                                f"{len(self.bag.topics)} topics")
 
 
+def start_live(node: Recorder, tap, host: str, port: int, config):
+    """The live view in the recorder's process, fed by ``tap``; its address printed. None
+    (the recording goes on without it) when it cannot start."""
+    from rclpy.parameter import Parameter
+
+    from .live import LiveBridge, address_line
+    try:
+        # its own clock is the wall clock: no second /clock reader in this process
+        live = LiveBridge(host=host, port=port, ns=node.get_namespace(), config=config,
+                          source=tap, contain_errors=True,
+                          parameter_overrides=[Parameter("use_sim_time", value=False)])
+    except Exception as exc:  # noqa: BLE001 - e.g. the port is taken: said, recording goes on
+        print(f"[recorder] live view: cannot start: {exc}", file=sys.stderr, flush=True)
+        node.tap = None
+        node.tap_into = {}
+        return None
+    print(address_line(host, live.port, live.server.app_url(), who="recorder"), flush=True)
+    return live
+
+
+def stop_live(live, ex, node):
+    """The live view stopped before the recorder's drain; its counts printed."""
+    if node is not None:
+        node.tap_into = {}                   # nothing more to the view
+    try:
+        if ex is not None:
+            ex.remove_node(live)
+        live.close()
+        live.destroy_node()
+    except Exception as exc:  # noqa: BLE001 - the bag is still to be closed
+        live.counts["internal"] += 1
+        print(f"[recorder] live view: stop: {exc}", file=sys.stderr)
+    c = live.counts
+    print(f"[recorder] live view stopped: {c['messages']} messages served, {c['errors']} "
+          f"errors, {c['internal']} internal errors, "
+          f"{node.tap_errors if node is not None else 0} tap errors", file=sys.stderr)
+
+
 def main(argv=None):
     argv = sys.argv if argv is None else argv
     user, ros_args = split_ros_args(argv[1:])
@@ -187,9 +254,36 @@ def main(argv=None):
     ap.add_argument("--split-s", type=float, default=600.0,
                     help="start a new file of the bag after this much log time (s; 0 = never): "
                          "the recorder's memory holds one file's index, not the whole run's")
+    ap.add_argument("--live", action="store_true",
+                    help="also serve the Foxglove app from this process (the live view of "
+                         "`ros2 run csad_metrics live`, fed by the recorder's own deliveries: "
+                         "no reader added to the graph)")
+    ap.add_argument("--live-host", default="127.0.0.1",
+                    help="address the live view binds (default 127.0.0.1; another one exposes "
+                         "the graph)")
+    ap.add_argument("--live-port", type=int, default=8765,
+                    help="port of the live view (0: any free port)")
+    ap.add_argument("--live-send-hz", type=float, default=None,
+                    help="rate the watched topics are sent to the app (Hz of wall time; "
+                         "default: the live view's)")
     args = ap.parse_args(user)
     if not 0.0 <= args.stamp_window_s <= 60.0:
         ap.error(f"--stamp-window-s {args.stamp_window_s}: expected 0..60 s")
+    live_config = None
+    if args.live:
+        from csad_model.config import ConfigError
+
+        from . import live_core
+        if not 0 <= args.live_port <= 65535:
+            ap.error(f"--live-port {args.live_port}: expected 0..65535")
+        try:
+            live_config = live_core.live_config(
+                {} if args.live_send_hz is None else {"send_hz": args.live_send_hz})
+        except ConfigError as exc:
+            ap.error(str(exc))
+        warning = live_core.exposure_warning(args.live_host, "--live-host")
+        if warning:
+            print(warning, file=sys.stderr)
     out = Path(args.output or f"bags/run_{datetime.now():%Y%m%d_%H%M%S}")
     rclpy.init(args=[argv[0]] + ros_args)
     stop = {"flag": False}
@@ -203,11 +297,20 @@ def main(argv=None):
     watch_parent()
     node = None
     ex = None
+    live = None
     try:
+        tap = None
+        if live_config is not None:
+            from .live_core import Tap
+            tap = Tap(live_config)
         node = Recorder(out, topics=args.topics, split_s=args.split_s or None,
-                        stamp_window_s=args.stamp_window_s)
+                        stamp_window_s=args.stamp_window_s, tap=tap)
         ex = make_executor()
         ex.add_node(node)
+        if tap is not None:
+            live = start_live(node, tap, args.live_host, args.live_port, live_config)
+            if live is not None:
+                ex.add_node(live)
         while not stop["flag"] and rclpy.ok() and node.fatal is None:
             ex.spin_once(timeout_sec=0.05)
     except BagError as exc:                   # e.g. no space for the bag at all
@@ -217,6 +320,8 @@ def main(argv=None):
         print(f"[recorder] fatal: {exc}", file=sys.stderr)
         return 1
     finally:
+        if live is not None:
+            stop_live(live, ex, node)
         if node is not None and node.fatal is None:
             t0 = time.monotonic()
             # drain: take what is still queued (up to 1.5 s, until 0.3 s pass without data)
