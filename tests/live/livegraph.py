@@ -16,16 +16,19 @@ import rclpy
 from csad_common.spin import make_executor
 
 ADDRESS = re.compile(r"^live: ws://127\.0\.0\.1:(\d+) \(open in Foxglove: ")
+#: the address line of ``record --live`` (the view served from the recorder's process)
+RECORDER_ADDRESS = re.compile(r"^recorder: ws://127\.0\.0\.1:(\d+) \(open in Foxglove: ")
 
 
 class BridgeProcess:
-    """``ros2 run csad_metrics live --port 0``; ``port`` from the line it prints."""
+    """``ros2 run csad_metrics live --port 0``; ``port`` from the line it prints. ``cmd`` /
+    ``address``: another program serving the view (``record ... --live --live-port 0``)."""
 
-    def __init__(self, timeout_s: float = 60.0):
+    def __init__(self, timeout_s: float = 60.0, cmd=None, address=ADDRESS):
         # stderr to a file: a pipe nobody reads could fill and stall the bridge
         self.err = tempfile.TemporaryFile(mode="w+")
-        self.proc = subprocess.Popen(["ros2", "run", "csad_metrics", "live", "--port", "0"],
-                                     stdout=subprocess.PIPE, stderr=self.err,
+        cmd = cmd or ["ros2", "run", "csad_metrics", "live", "--port", "0"]
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=self.err,
                                      text=True, start_new_session=True)
         self.port = None
         self.line = ""
@@ -39,7 +42,7 @@ class BridgeProcess:
             r, _, _ = select.select([self.proc.stdout], [], [], min(left, 0.5))
             if r:
                 self.line = self.proc.stdout.readline()
-                m = ADDRESS.match(self.line)
+                m = address.match(self.line)
                 if m:
                     self.port = int(m.group(1))
 
