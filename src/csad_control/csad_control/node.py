@@ -1,11 +1,17 @@
 """``ros2 run csad_control controller``: estimate + target in, applied force out.
 
-Subscribes ``state/estimate`` and ``guidance/target``; answers every estimate exactly once, when
-the target with the same stamp is there, with ``control/tau`` (after actuator handling),
-``control/tau_desired`` and, with the governor, ``guidance/reference``, all with the estimate's
-stamp. ``law`` and ``handling`` (and every gain) can be changed while it runs through the
-standard parameter services; the switch is bumpless and an unknown name is refused with a reason
-(by the parameter's choices, the one place they are checked).
+Subscribes ``state/estimate`` and ``guidance/target``; answers every estimate exactly once with
+``control/tau`` (after actuator handling), ``control/tau_desired`` and, with the governor,
+``guidance/reference``, all with the estimate's stamp. In lockstep (``use_sim_time``) the answer
+waits for the target with the same stamp (the twin's pairing). In real time guidance is off the
+critical path (:func:`pick_target`): an estimate is answered on arrival with the newest target
+stamped at or before it and at most ``node.max_target_age_s`` older (its own, when it came
+first; else usually the previous sample's, ``answers_older_target``); with none that fresh it
+waits for its own target as in lockstep (``target_waits``, WARN in the report after it; the
+start, before the first target, is not counted). ``law`` and ``handling`` (and every gain) can
+be changed while it runs through the standard parameter services; the switch is bumpless and an
+unknown name is refused with a reason (by the parameter's choices, the one place they are
+checked).
 
 Attained force (issue 17): ``control/tau_attained`` (WrenchStamped, the allocator's answer to
 ``control/tau`` with the same stamp) is passed to the core (``Controller.set_attained``); with
@@ -73,6 +79,11 @@ class ControllerNodeConfig:
     max_future_s: float = param(stamps.DEFAULT_MAX_FUTURE_S, "a stamp more than this ahead of "
                                 "the node's clock is refused (s; csad_common.stamps)", lo=0.0,
                                 hi=10.0)
+    max_target_age_s: float = param(0.05, "real time: the oldest target (s before the "
+                                    "estimate's stamp) an estimate is answered with when its "
+                                    "own has not arrived; none that fresh: the estimate waits "
+                                    "for its own (counted, target_waits). 0 = always its own. "
+                                    "Lockstep always pairs the same stamp", lo=0.0, hi=1.0)
     attained_wait_s: float = param(1.0, "lockstep with attained.source topic: longest wait "
                                    "(wall time, s) for the attained force of the previous tick "
                                    "before answering with the applied one", lo=0.001, hi=60.0)
@@ -84,6 +95,17 @@ class Estimate(NamedTuple):
     eta_ned: tuple
     nu_body: tuple
     state: EstimateState
+
+
+def pick_target(target_stamps, estimate_ns: int, max_age_ns: int) -> int | None:
+    """The stamp of the target a real-time estimate stamped ``estimate_ns`` is answered with:
+    the newest of ``target_stamps`` not after the estimate and at most ``max_age_ns`` before
+    it; None when there is none."""
+    best = None
+    for t in target_stamps:
+        if t <= estimate_ns and estimate_ns - t <= max_age_ns and (best is None or t > best):
+            best = t
+    return best
 
 
 def estimate_state(pose_variance: float) -> EstimateState:
@@ -118,10 +140,14 @@ class ControllerNode(Node):
         self.last_eta = self.last_nu = None
         self.last_est_ns: int | None = None
         self.answered_ns = -1
+        self.targets_seen = False
         self.held_ns: int | None = None           # a pair waiting for the attained force
         self._node_counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
                              "refused_future": 0, "attained_timeouts": 0,
-                             "refused_undecodable": 0}
+                             "refused_undecodable": 0, "answers_older_target": 0,
+                             "target_waits": 0}
+        self._target_waits_reported = 0
+        self.target_age_max_s = 0.0               # real time: the oldest target answered with
         self._undecodable_reported = 0
         self.last_undecodable = ""
         self._future_reported = 0
@@ -196,8 +222,10 @@ class ControllerNode(Node):
         if self._from_future(ns):
             return
         self.targets[ns] = Target(eta, deta, ddeta)
+        self.targets_seen = True
         self._trim(self.targets)
-        self._try(ns)
+        if ns in self.estimates:
+            self._try(ns)
 
     def _on_attained(self, msg):
         try:
@@ -229,8 +257,22 @@ class ControllerNode(Node):
             d.popitem(last=False)
 
     # ------------------------------------------------------------------ the answer
+    def _target_for(self, ns) -> int | None:
+        """The target stamp the estimate ``ns`` is answered with (None: it waits)."""
+        if ns in self.targets:
+            return ns
+        if self.lockstep:
+            return None
+        return pick_target(self.targets, ns,
+                           stamps.s_to_ns(self.node_params.config.max_target_age_s))
+
     def _try(self, ns):
-        if ns not in self.estimates or ns not in self.targets:
+        if ns not in self.estimates:
+            return
+        if self._target_for(ns) is None:
+            # (only an estimate's arrival gets here: a target's arrival pairs exactly)
+            if not self.lockstep and self.targets_seen:
+                self._node_counts["target_waits"] += 1
             return
         if self.held_ns is not None:
             if ns <= self.held_ns:
@@ -248,7 +290,7 @@ class ControllerNode(Node):
         if self._wait_timer is not None:
             self.destroy_timer(self._wait_timer)
             self._wait_timer = None
-        if ns in self.estimates and ns in self.targets:
+        if ns in self.estimates and self._target_for(ns) is not None:
             self._answer(ns)
 
     def _on_attained_timeout(self):
@@ -257,11 +299,21 @@ class ControllerNode(Node):
             self._release()
 
     def _answer(self, ns):
+        tgt_ns = self._target_for(ns)
         est = self.estimates.pop(ns)
-        target = self.targets.pop(ns)
-        for d in (self.estimates, self.targets):
-            for old in [k for k in d if k < ns]:
-                del d[old]
+        if self.lockstep:
+            target = self.targets.pop(tgt_ns)
+        else:
+            # real time: the target stays, it may answer the next estimate too
+            target = self.targets[tgt_ns]
+            if tgt_ns != ns:
+                self._node_counts["answers_older_target"] += 1
+                self.target_age_max_s = max(self.target_age_max_s,
+                                            stamps.ns_to_s(ns - tgt_ns))
+        for old in [k for k in self.estimates if k < ns]:
+            del self.estimates[old]
+        for old in [k for k in self.targets if k < tgt_ns]:
+            del self.targets[old]
         sec, nsec = split_ns(ns)
         self.last_eta, self.last_nu, self.last_est_ns = est.eta_ned, est.nu_body, ns
         out = self.core.command(stamps.ns_to_s(ns), est.eta_ned, est.nu_body, target,
@@ -324,6 +376,13 @@ class ControllerNode(Node):
         self._undecodable_reported = self._node_counts["refused_undecodable"]
         if bad:
             notes.append(f"{bad} undecodable message(s) refused ({self.last_undecodable})")
+        waits = self._node_counts["target_waits"] - self._target_waits_reported
+        self._target_waits_reported = self._node_counts["target_waits"]
+        if waits:
+            notes.append(f"{waits} estimate(s) found no target within node.max_target_age_s "
+                         f"({self.node_params.config.max_target_age_s:g} s): each waited for "
+                         "its own")
+        d["target_age_max_ms"] = round(1e3 * self.target_age_max_s, 3)
         if notes and level == dg.OK:
             level = dg.WARN
         msg = "; ".join([reason or f"{d['law']} with {d['handling']}"] + notes)
