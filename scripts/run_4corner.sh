@@ -12,9 +12,10 @@
 # --hosts splits the graph across two network namespaces (scripts/netns.sh up makes them): the
 # plant, guidance, metrics and recorder on the shore, the estimator, controller (and allocator)
 # on the vessel (the hosts of the graph's description);
-# DDS crosses between them over UDP with subnet discovery. --live also starts the live view
-# (`ros2 run csad_metrics live`, for the Foxglove app; port 8765, or P, 0 = any free one) and
-# prints its address.
+# DDS crosses between them over UDP with subnet discovery. --live also serves the live view
+# (for the Foxglove app; port 8765, or P, 0 = any free one) from the recorder's process
+# (`ros2 run csad_metrics record ... --live`: no reader added to the graph) and prints its
+# address.
 # Leaves a run directory (default runs/<date>_<controller>_<handling>) with bag/ (rosbag2, MCAP),
 # summary.json, metrics.csv, logs/ (one per node, and commands.sh: the ros2 run lines) and the
 # plots (thrusters.png too with six thrusters); prints the metrics table.

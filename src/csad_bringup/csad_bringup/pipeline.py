@@ -223,7 +223,8 @@ def describe(profile: str = "lab2", *, mode: str = "lockstep", law: str | None =
     ``mode`` lockstep (simulated time: every node but the plant on ``use_sim_time``) or
     realtime (wall clock everywhere). ``law`` / ``handling`` / ``seed`` go to the controller
     and the plant. ``run_dir`` adds the recorder (``run_dir/bag``) and the metrics'
-    ``run_dir``; ``live_port`` the live view. ``overrides`` maps a node to extra parameters
+    ``run_dir``; ``live_port`` the live view (served by the recorder, ``record --live``, when
+    there is one; else the standalone ``live``). ``overrides`` maps a node to extra parameters
     (they win over everything else; ``pipeline`` may set ``feedback``). ``nodes`` restricts
     the graph's own nodes to these names (the allocator joins when the plant has six
     thrusters). Unknown profiles, modes, nodes or feedbacks are refused with the reason.
@@ -265,7 +266,8 @@ def describe(profile: str = "lab2", *, mode: str = "lockstep", law: str | None =
     if live_port is not None:
         if not 0 <= int(live_port) <= 65535:
             raise ConfigError(f"live port {live_port}: expected 0..65535")
-        wanted.add("live")
+        if run_dir is None:
+            wanted.add("live")            # no recorder: the standalone view
 
     sim = mode == "lockstep"
     topic = FEEDBACK_TOPIC[feedback]
@@ -303,6 +305,9 @@ def describe(profile: str = "lab2", *, mode: str = "lockstep", law: str | None =
         pfile: Path | None = path
         if name == "recorder":
             args, pfile = ("-o", str(Path(run_dir) / "bag")), None
+            if live_port is not None:     # the live view served from the recorder's process
+                args += ("--live", "--live-port", str(int(live_port)))
+                flags.append(ADDRESS)
         elif name == "live":
             args, pfile, ns = ("--port", str(int(live_port))), None, None
             flags += [OPTIONAL, ADDRESS]
