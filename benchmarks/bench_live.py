@@ -355,16 +355,19 @@ def lockstep_run(mode):
         raise SystemExit("run_4corner printed no domain line")
     if mode == "served-watched" and state["app"] is None:
         raise SystemExit("run_4corner --live-port 0 printed no live view address")
-    served_n = None
-    if served:                              # what the view sent (the recorder's last line)
+    served_n = view_s = None
+    if served:              # what the view sent and its callbacks' CPU (the recorder's line)
         try:
-            m = re.search(r"live view stopped: (\d+) messages served",
-                          (Path(r["out"]) / "logs" / "recorder.log").read_text())
-            served_n = int(m.group(1)) if m else None
+            m = re.search(r"live view stopped: (\d+) messages served.*; ([\d.]+) s CPU in its "
+                          r"callbacks", (Path(r["out"]) / "logs" / "recorder.log").read_text())
+            if m:
+                served_n, view_s = int(m.group(1)), float(m.group(2))
         except OSError:
             pass
     return {"rtf": r["steady_rtf"], "graph_us": r["step_cpu_us"],
             "recorder_us": r["step_node_us"].get("record"), "served": served_n,
+            # the whole run's (start-up included) over the whole run's steps
+            "view_us": view_s / r["steps"] * 1e6 if view_s is not None else None,
             "bridge_us": got[1] / r["steps"] * 1e6 if got else None,
             "sdk_us": sdk_s / r["steps"] * 1e6 if sdk_s is not None else None}
 
@@ -526,6 +529,8 @@ if not args.skip_lockstep:
                              ("recorder_us", "recorder CPU", " us/step", "5.0f"),
                              ("bridge_us", "bridge CPU", " us/step", "5.0f"),
                              ("sdk_us", "SDK threads in the recorder", " us/step", "5.0f"),
+                             ("view_us", "the view's callbacks in the recorder", " us/step",
+                              "5.0f"),
                              ("served", "messages the view sent", "", "6.0f")])
 if not args.skip_realtime:
     rt = ab(f"real time (benchmarks/bench_realtime.py, {args.rt_s:g} s per run, "
@@ -551,7 +556,9 @@ if lock is not None:
     for key, label in (("bridge_us", "bridge CPU per simulated step (us)"),
                        ("graph_us", "graph CPU per simulated step (us)"),
                        ("recorder_us", "recorder CPU per simulated step (us)"),
-                       ("sdk_us", "SDK threads in the recorder per simulated step (us)")):
+                       ("sdk_us", "SDK threads in the recorder per simulated step (us)"),
+                       ("view_us", "the view's callbacks in the recorder per simulated step "
+                        "(us)")):
         cells = [f"{med(lock[m][key]):.0f}" if med(lock[m][key]) is not None else "-"
                  for m in modes]
         print(f"| {label} | {' | '.join(cells)} | - | - |")

@@ -486,6 +486,7 @@ class LiveBridge(Node):
                        "internal": 0}
         self.errors: list[str] = []
         self.contain_errors = contain_errors
+        self.cpu_s = 0.0            # CPU time of its callbacks (on the executor's thread)
         self.param_subs: set[str] = set()
         self.channels = {}          # topic -> (foxglove Channel, ChannelSpec)
         self.source = ReaderSource(self) if source is None else source
@@ -526,20 +527,25 @@ class LiveBridge(Node):
                           clock=steady)
 
     def _guard(self, fn):
-        """``fn`` as a callback: with ``contain_errors`` an exception is counted and logged
-        (the first ones, then every 100th), never raised into the executor."""
-        if not self.contain_errors:
-            return fn
+        """``fn`` as a callback, its CPU time (of the thread that runs it) added to
+        ``cpu_s``; with ``contain_errors`` an exception is counted and logged (the first
+        ones, then every 100th), never raised into the executor."""
+        contain = self.contain_errors
 
         def guarded(*args):
+            c0 = time.thread_time()
             try:
                 return fn(*args)
             except Exception as exc:  # noqa: BLE001 - a bug of the view must not end the host
+                if not contain:
+                    raise
                 self.counts["internal"] += 1
                 n = self.counts["internal"]
                 if n <= 5 or n % 100 == 0:
                     self.get_logger().error(f"live view: {getattr(fn, '__name__', fn)}: "
                                             f"{type(exc).__name__}: {exc} ({n} so far)")
+            finally:
+                self.cpu_s += time.thread_time() - c0
         return guarded
 
     # ---------------------------------------------------------------- graph -> channels

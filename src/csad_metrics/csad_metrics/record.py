@@ -236,7 +236,8 @@ def stop_live(live, ex, node):
     c = live.counts
     print(f"[recorder] live view stopped: {c['messages']} messages served, {c['errors']} "
           f"errors, {c['internal']} internal errors, "
-          f"{node.tap_errors if node is not None else 0} tap errors", file=sys.stderr)
+          f"{node.tap_errors if node is not None else 0} tap errors; "
+          f"{live.cpu_s:.3f} s CPU in its callbacks", file=sys.stderr)
 
 
 def main(argv=None):
