@@ -156,26 +156,87 @@ def test_bad_samples_are_answered_dead_reckoned_and_leave_no_gap(kind):
     assert c.refused_nonfinite == 25 and c.refused_quaternion == 50 and c.refused_implausible == 25
 
 
+def _run(est, stamps_poses):
+    """The estimates (stamp, pose, velocity, mode, answered) of ``est`` over the samples."""
+    out = []
+    for t, p in stamps_poses:
+        e = est.step(t, p) if len(p) == 3 else est.step_pose(t, *p)
+        out.append((e.t_s, e.eta_ned, e.nu_body, e.mode, e.answered))
+    return out
+
+
 @pytest.mark.parametrize("kind", KINDS)
 def test_one_future_stamp_in_a_stream_is_refused_without_a_gap(kind):
     """Issue 10 item 4 in the core (offline replay has no clock): one pose stamped 10 s ahead
-    is refused; the true samples after it are estimated (before: refused as old for 10 s)."""
+    is refused (taken provisionally, undone by the next sample, which continues the old
+    timeline); the true samples after it are estimated (before: refused as old for 10 s), and
+    bit for bit as if the future stamp had never come."""
     est, pose = steady(kind)
     answered = []
     for k in range(1500):
         t = k * 0.01
         e = est.step(t + (10.0 if k == 500 else 0.0), pose(k))
-        if k == 500:
-            assert not e.answered and "ahead of the stream" in e.reason
-        elif e.answered:
+        if k != 500 and e.answered:
             answered.append(t)
     assert est.counters.refused_stamp_jump == 1 and est.counters.refused_old_stamp == 0
+    assert est.counters.refused() == 1 and est.counters.silences == 0
     assert np.max(np.diff(answered)) < 0.025
-    # a real 2 s drop-out: the first sample after it waits for the next one to confirm it
+    with_it, pose = steady(kind)
+    without, _ = steady(kind)
+    ks = range(1000)
+    got = _run(with_it, [(k * 0.01 + (10.0 if k == 500 else 0.0), pose(k)) for k in ks])
+    ref = _run(without, [(k * 0.01, pose(k)) for k in ks if k != 500])
+    assert got[:500] + got[501:] == ref
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("gap_s", [1.5, 2.0, 4.0])
+def test_the_first_sample_after_a_long_drop_out_is_used(kind, gap_s):
+    """A drop-out longer than max_stamp_jump_s (1 s): the first sample after it is used and
+    answered, not refused (before: refused as a stamp jump, answered from the second on; in
+    lockstep the plant then waited its timeout). It is a silence recovery like any shorter
+    drop-out: the estimates equal, bit for bit, those of an estimator whose max_stamp_jump_s
+    covers the gap; counted resumed_after_gap and silences, no refusal."""
     est, pose = steady(kind)
-    for k in list(range(500)) + list(range(700, 900)):
-        e = est.step(k * 0.01, pose(k))
-    assert est.counters.refused_stamp_jump == 1 and e.answered and e.t_s == pytest.approx(8.99)
+    ref = make_estimator(build(EstimatorConfig, {"kind": kind, "max_stamp_jump_s": 10.0}))
+    n_gap = int(round(gap_s * 100))
+    ks = list(range(500)) + list(range(500 + n_gap, 900 + n_gap))
+    got = _run(est, [(k * 0.01, pose(k)) for k in ks])
+    want = _run(ref, [(k * 0.01, pose(k)) for k in ks])
+    first = got[500]
+    assert first[0] == pytest.approx((500 + n_gap) * 0.01) and first[4]
+    assert first[3] == "recovering"
+    assert got == want
+    c = est.counters
+    assert c.refused() == 0 and c.refused_stamp_jump == 0
+    assert c.resumed_after_gap == 1 and c.silences == 1
+    assert est.diagnostics()["resumed_after_gap"] == 1
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_bad_sample_first_after_a_long_drop_out_is_answered_and_counted_once(kind):
+    """The first sample after a 2 s drop-out has a zero quaternion: refused for its content,
+    answered dead-reckoned at its stamp like any such sample (before: not answered, and counted
+    twice, refused_quaternion and refused_stamp_jump); the next good sample recovers. A bad
+    sample with a single future stamp is undone as a good one is, counted once."""
+    est, pose = steady(kind)
+    for k in range(500):
+        est.step_pose(k * 0.01, pose(k)[0], pose(k)[1], *yaw_to_quat(pose(k)[2]))
+    e = est.step_pose(7.0, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0)
+    assert e.answered and not e.accepted and e.t_s == 7.0 and e.flagged
+    x, y, psi = pose(701)
+    e = est.step_pose(7.01, x, y, *yaw_to_quat(psi))
+    assert e.answered and e.accepted and e.mode == "recovering"
+    c = est.counters
+    assert c.refused() == 1 and c.refused_quaternion == 1 and c.refused_stamp_jump == 0
+    est, pose = steady(kind)
+    for k in range(500):
+        est.step(k * 0.01, pose(k))
+    est.step_pose(15.0, 1.0, 2.0, 0.0, 0.0, 0.0, 0.0)
+    e = est.step(5.0, pose(500))
+    assert e.answered and e.accepted and e.mode == "normal" and e.t_s == 5.0
+    c = est.counters
+    assert c.refused() == 1 and c.refused_quaternion == 1 and c.silences == 0
 
 
 def _moving(t):

@@ -1,5 +1,6 @@
 """The estimator node in real-time mode, in-process with real rclpy: a best-effort driver
-connects, a future stamp is refused, stale poses (a flood) are dropped and reported."""
+connects, a future stamp is refused, stale poses (a flood) are dropped and reported; on
+simulated time (lockstep) the first pose after a long drop-out is estimated."""
 import math
 import time
 
@@ -10,11 +11,12 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
 
 from csad_common import diagnostics as dg
 from csad_common.diagnostics import values_of
 from csad_common.msgs import ns_to_stamp, pose_msg, stamp_to_ns
-from csad_common.qos import DATA, DIAG
+from csad_common.qos import CLOCK, DATA, DIAG
 from csad_common.spin import make_executor
 from rosutil import spin_until
 
@@ -132,3 +134,38 @@ def test_a_failed_variance_test_is_not_ok(ros):
     assert est.core.diagnostics()["variance_test_failed"]
     assert spin_until(ex, lambda: any("variance test failed" in d.message and d.level == dg.WARN
                                       for d in diags), WAIT_S)
+
+
+def test_the_first_pose_after_a_long_drop_out_is_estimated_on_simulated_time(ros):
+    """Simulated time, watchdog off (lockstep): the stream stops for 1.5 s, longer than
+    max_stamp_jump_s (1 s), while /clock goes on, then resumes. The first pose after the gap is
+    estimated and published with its stamp (before: refused as a stamp jump and not answered,
+    so the lockstep plant waited its timeout), no sample is counted refused, and /diagnostics
+    says the stream resumed (resumed_after_gap 1, one silence)."""
+    est, drv, ex, got, diags = _setup([Parameter("use_sim_time", value=True)])
+    clock = drv.create_publisher(Clock, "/clock", CLOCK)
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                      and clock.get_subscription_count() > 0, WAIT_S)
+    resume = 450
+
+    def sample(k, pose):
+        ns = (k + 1) * 10_000_000
+        clock.publish(Clock(clock=ns_to_stamp(ns)))
+        assert spin_until(ex, lambda: est.get_clock().now().nanoseconds >= ns, WAIT_S)
+        if pose:
+            pub.publish(pose_msg((0.001 * k, 0.0, 0.2), ns_to_stamp(ns)))
+            assert spin_until(ex, lambda: ns in got, WAIT_S), f"pose {k} not answered"
+    for k in range(300):                       # 3 s of poses, each answered (lockstep)
+        sample(k, True)
+    for k in range(300, resume):               # 1.5 s drop-out: /clock only
+        sample(k, False)
+    for k in range(resume, resume + 20):
+        sample(k, True)
+    c = est.core.counters
+    assert c.refused() == 0 and c.refused_stamp_jump == 0
+    assert c.resumed_after_gap == 1 and c.silences == 1
+    assert est.watchdog is None and est.published == 320
+    assert spin_until(ex, lambda: any(values_of(d).get("resumed_after_gap") == "1"
+                                       and "0 samples refused" in d.message
+                                       for d in diags), WAIT_S)

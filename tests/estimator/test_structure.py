@@ -119,7 +119,9 @@ def _steady(kind="thesis"):
     (lambda e: e.step_pose(1.005, 0.1, 0.0, 0.0, 0.0, 0.1, 1.5), "quaternion_normalised"),
     (lambda e: e.step(0.99, (0.099, 0.0, 0.1)), "refused_duplicate_stamp"),
     (lambda e: e.step(0.5, (0.099, 0.0, 0.1)), "refused_old_stamp"),
-    (lambda e: e.step(30.0, (0.1, 0.0, 0.1)), "refused_stamp_jump"),
+    # a single future stamp: taken provisionally, undone by the next sample on the old timeline
+    (lambda e: (e.step(30.0, (0.1, 0.0, 0.1)), e.step(1.005, (0.1, 0.0, 0.1))),
+     "refused_stamp_jump"),
     (lambda e: e.step(1.0, (0.2, 0.0, 0.1)), "jumps_refused"),
     (lambda e: e.set_applied_force((float("inf"), 0.0, 0.0)), "refused_force"),
     (lambda e: e.set_applied_force((1e4, 0.0, 0.0)), "force_clamped"),

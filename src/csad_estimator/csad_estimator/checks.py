@@ -14,7 +14,9 @@ check               refuses                                  counter
                     (one merely off unit norm: normalised)   ``quaternion_normalised``
 :class:`StampGate`  a duplicate stamp                        ``refused_duplicate_stamp``
                     a stamp older than the last accepted     ``refused_old_stamp``
-                    a stamp far ahead, not yet confirmed     ``refused_stamp_jump``
+                    -- (far ahead: taken, a stream resuming  ``resumed_after_gap``
+                    after a drop-out; undone when the next   ``refused_stamp_jump``
+                    sample shows a single future stamp)
                     (far behind and confirmed: clock back)   ``clock_jumps_back``
 :class:`FreezeTest` -- (identical samples: a freeze)         ``freezes``
 :class:`JumpTest`   a single-capture jump from the           ``jumps_refused``
@@ -56,6 +58,7 @@ class Counters:
     variance_failures: int = 0
     lost: int = 0
     resets: int = 0
+    resumed_after_gap: int = 0
     dead_reckoning_s: float = 0.0
     max_dnu_per_sample: list = field(default_factory=lambda: [0.0, 0.0, 0.0])
 
@@ -138,18 +141,25 @@ class StampGate:
     """The stamps of the stream: duplicate, old, far-ahead stamps and a clock gone back.
 
     ``t_last`` is the last accepted stamp, ``t_seen`` the last valid time seen (an answered
-    refused sample, or a watchdog tick: the node's clock vouches for it)."""
+    refused sample, or a watchdog tick: the node's clock vouches for it).
+
+    A stamp far ahead of both (more than ``max_stamp_jump_s``) is either a stream resuming
+    after a drop-out or a single future stamp; only the next sample tells which. The gate says
+    AHEAD and the caller takes the sample provisionally (the frame keeps its state from before
+    and undoes the sample when the next one continues the old timeline,
+    :meth:`csad_estimator.core.PoseEstimator._settle`): the first sample after a drop-out is
+    used, a single future stamp is refused (counted ``refused_stamp_jump`` by the frame)."""
 
     def __init__(self, config: EstimatorConfig, counters: Counters):
         self.config, self.counters = config, counters
         self.t_last: float | None = None
         self.t_seen = -math.inf
-        self._ahead_candidate: float | None = None   # a stamp far ahead, not confirmed yet
         self._back_candidate: float | None = None    # a stamp far behind, not confirmed yet
 
     def judge(self, t_s: float):
         """``(verdict, reason)``. DUPLICATE (counter ``refused_duplicate_stamp``), OLD
-        (``refused_old_stamp``) and AHEAD (``refused_stamp_jump``) are refusals; CLOCK_BACK
+        (``refused_old_stamp``) are refusals; AHEAD (a stamp far ahead of the stream) is taken
+        provisionally by the caller (see the class), which then calls :meth:`accept`; CLOCK_BACK
         (``clock_jumps_back``, counted by the caller, which starts again) is a stamp far behind
         the stream confirmed by the next one continuing from it; ACCEPT clears the candidates
         (:meth:`accept` records the stamp)."""
@@ -172,18 +182,12 @@ class StampGate:
                     self._back_candidate = t_s
                 c.refused_old_stamp += 1
                 return OLD, "stamp older than the last accepted"
-            ahead = t_s - max(t_last, self.t_seen)
-            if ahead > jump:
-                # A stamp far ahead of the stream is taken only when the next sample confirms
-                # it (a stream that resumes after a long drop-out); a single future stamp would
-                # otherwise make every true sample after it look old.
-                cand = self._ahead_candidate
-                if cand is None or not 0.0 < t_s - cand <= jump:
-                    self._ahead_candidate = t_s
-                    c.refused_stamp_jump += 1
-                    return AHEAD, (f"stamp {ahead:.3g} s ahead of the stream "
-                                   "(refused until the next sample confirms it)")
-        self._ahead_candidate = None
+            if t_s - max(t_last, self.t_seen) > jump:
+                # a stream resuming after a long drop-out, or a single future stamp (which,
+                # kept, would make every true sample after it look old): the caller takes it
+                # provisionally
+                self._back_candidate = None
+                return AHEAD, ""
         self._back_candidate = None
         return ACCEPT, ""
 
@@ -193,13 +197,15 @@ class StampGate:
         self.t_last = t_s
         return gap
 
+    def horizon(self) -> float:
+        """The latest time the stream vouches for: the last accepted stamp or a later valid
+        time seen (s)."""
+        return self.t_seen if self.t_last is None else max(self.t_last, self.t_seen)
+
     def far_ahead(self, t_s: float) -> bool:
-        """A sample refused for its content with this stamp is too far ahead of the stream to
-        be answered (counter ``refused_stamp_jump``)."""
-        if t_s - max(self.t_last, self.t_seen) > self.config.max_stamp_jump_s:
-            self.counters.refused_stamp_jump += 1
-            return True
-        return False
+        """``t_s`` is more than ``max_stamp_jump_s`` ahead of :meth:`horizon` (a sample refused
+        for its content there is answered provisionally, as a new sample is taken)."""
+        return t_s - self.horizon() > self.config.max_stamp_jump_s
 
 
 class FreezeTest:

@@ -107,9 +107,11 @@ class EstimatorConfig:
                                        "per sample of this rate (Hz)", lo=1.0, hi=2000.0)
     silence_s: float = param(0.2, "no message for this long is silence (s)", lo=0.001, hi=60.0)
     max_stamp_jump_s: float = param(1.0, "a stamp more than this ahead of the last accepted "
-                                    "one is refused unless the next sample confirms it (a "
-                                    "future stamp; a stream resuming after a drop-out this "
-                                    "long loses its first sample) (s)", lo=0.01, hi=3600.0)
+                                    "one is taken provisionally (a stream resuming after a "
+                                    "drop-out: used) and undone when the next sample is this "
+                                    "much behind it (a single future stamp: refused); a stamp "
+                                    "this much behind is a clock gone back when the next "
+                                    "continues from it (s)", lo=0.01, hi=3600.0)
     dr_accel_fade_s: float = param(0.5, "derivative tracking (tracking_order 3): while "
                                    "dead reckoning, the velocity follows the last estimated "
                                    "acceleration, fading with this time constant (s)",

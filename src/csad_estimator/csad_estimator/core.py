@@ -60,6 +60,13 @@ lost            recovery (4.10)-(4.11)  dead reckoning        stays           re
 - freeze: ``freeze_run`` identical samples in a row rewind the state to the first of them
   and dead-reckon from there (``frozen``); kind plain has no freeze test;
 - a new sample after a gap longer than ``silence_s`` recovers as from dead reckoning;
+- a sample stamped more than ``max_stamp_jump_s`` after the last accepted one (a stream
+  resuming after a long drop-out, or a single future stamp: only the next sample tells) is
+  taken provisionally (counted ``resumed_after_gap``): used, and answered, as after any
+  silence; when the next sample continues the old timeline (further than
+  ``max_stamp_jump_s`` behind it, after the last sample before it) it was a single future
+  stamp: the estimator goes back to its state before it, counts it ``refused_stamp_jump``
+  (a sample refused for its content there: its own counter only) and goes on;
 - dead reckoning (frozen, dead_reckoning) longer than ``dead_reckoning_limit_s``: ``lost``;
 - ``learning`` is reported instead of ``normal`` and ``recovering`` while the capture rate is
   not known yet (auto, too few holds seen); the freeze test then assumes a slow (conservative)
@@ -79,6 +86,7 @@ trust it (the node's pose and twist covariance).
 from __future__ import annotations
 
 import abc
+import copy
 import math
 from dataclasses import dataclass
 
@@ -285,6 +293,9 @@ class PoseEstimator(Estimator):
         self.tau_body = (0.0, 0.0, 0.0)
         self._nu_out = None                       # the last published velocity ...
         self._t_out = None                        # ... and its time
+        self._provisional = None                  # a sample far ahead taken provisionally:
+        #                                           (state before it, horizon before it, its
+        #                                           stamp, refused for its content)
         self.learner.restart()
         self._init_state()
 
@@ -310,6 +321,8 @@ class PoseEstimator(Estimator):
                   qw: float) -> Estimate:
         """One pose message with its orientation quaternion (:class:`checks.Quaternion`), then
         :meth:`step` with its yaw."""
+        if self._provisional is not None:
+            self._settle(t_s)
         if not checks.each_finite(t_s, x, y, qx, qy, qz, qw):
             self.counters.refused_nonfinite += 1
             return self._refused_content(t_s, "non-finite")
@@ -321,6 +334,8 @@ class PoseEstimator(Estimator):
     def step(self, t_s: float, eta_ned) -> Estimate:
         """Process one pose message stamped ``t_s``: the content and stamp checks, then the
         mode table's rule for a new or an identical sample."""
+        if self._provisional is not None:
+            self._settle(t_s)
         c, cfg = self.counters, self.config
         eta_ned = (float(eta_ned[0]), float(eta_ned[1]), float(eta_ned[2]))
         if not checks.finite(eta_ned[0], eta_ned[1], eta_ned[2], t_s):
@@ -337,6 +352,8 @@ class PoseEstimator(Estimator):
             c.clock_jumps_back += 1
             return self.step(t_s, eta_ned)
         if verdict != checks.ACCEPT:
+            if verdict == checks.AHEAD:
+                return self._take_ahead(t_s, eta_ned)
             return self._refused(t_s, reason)
         c.samples += 1
         ls, tol = self.last_sample, cfg.identical_tol
@@ -370,9 +387,39 @@ class PoseEstimator(Estimator):
         if t_s - self.t_last <= self.config.silence_s:
             return None
         self.stamps.t_seen = max(self.stamps.t_seen, t_s)   # the node's clock vouches for it
+        self._provisional = None                            # ... and for a stamp far ahead
         self._silence()
         self._dead_reckon_to(t_s)
         return self._estimate(t_s)
+
+    # ---------------------------------------------------------------- a stamp far ahead
+    def _snapshot(self) -> dict:
+        """The whole state of the estimator (the configuration and the model shared)."""
+        keep = {id(self.config): self.config, id(self.model): self.model}
+        return copy.deepcopy({k: v for k, v in self.__dict__.items() if k != "_provisional"},
+                             keep)
+
+    def _take_ahead(self, t_s, eta_ned) -> Estimate:
+        """A new sample far ahead of the stream (:class:`checks.StampGate`): taken as after a
+        silence, provisionally (:meth:`_settle`)."""
+        before, horizon = self._snapshot(), self.stamps.horizon()
+        self.counters.resumed_after_gap += 1
+        self.stamps.t_seen = t_s                     # vouched for now: the gate lets it pass
+        est = self.step(t_s, eta_ned)
+        self._provisional = (before, horizon, t_s, False)
+        return est
+
+    def _settle(self, t_s):
+        """The sample after one taken provisionally: when it continues the old timeline (after
+        the horizon before, further than max_stamp_jump_s behind the provisional stamp), that
+        was a single future stamp: back to the state before it, counted ``refused_stamp_jump``
+        (or only its content counter); else it stands (a stream resumed after a drop-out)."""
+        before, horizon, t_ahead, content = self._provisional
+        self._provisional = None
+        if horizon < t_s < t_ahead - self.config.max_stamp_jump_s:
+            self.__dict__.update(before)
+            if not content:
+                self.counters.refused_stamp_jump += 1
 
     # ---------------------------------------------------------------- the mode table's rules
     def _first(self, t_s, eta_ned) -> Estimate:
@@ -501,13 +548,18 @@ class PoseEstimator(Estimator):
         if (self.mode == INIT or self.t_state is None or not math.isfinite(t_s)
                 or (t_last is not None and t_s <= t_last) or t_s < self.t_state):
             return self._refused(t_s, reason)
+        provisional = None
         if self.stamps.far_ahead(t_s):
-            return self._refused(t_s, reason + "; stamp far ahead of the stream")
+            # as a new sample far ahead: answered provisionally (:meth:`_settle`)
+            provisional = (self._snapshot(), self.stamps.horizon(), t_s, True)
         self.stamps.t_seen = t_s
         if t_s - t_last > self.config.silence_s:
             self._silence()
         self._dead_reckon_to(t_s, count=MODE_TABLE[self.mode].reckoning)
-        return self._estimate(t_s, accepted=False, reason=reason)
+        est = self._estimate(t_s, accepted=False, reason=reason)
+        if provisional is not None:
+            self._provisional = provisional
+        return est
 
     def _published_velocity(self, t_s, nu):
         """The published velocity never changes faster than the acceleration limits, also when

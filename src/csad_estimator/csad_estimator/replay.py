@@ -76,7 +76,9 @@ class ReplayResult:
                  f"freezes detected: {d.get('freezes', 0)}",
                  f"jumps refused: {d.get('jumps_refused', 0)} (accepted after persisting: "
                  f"{d.get('jumps_accepted', 0)})",
-                 f"silences: {d.get('silences', 0)}, lost: {d.get('lost', 0)}",
+                 f"silences: {d.get('silences', 0)} ({d.get('resumed_after_gap', 0)} after "
+                 "a gap longer than max_stamp_jump_s), lost: "
+                 f"{d.get('lost', 0)}",
                  f"time in dead reckoning: {d.get('dead_reckoning_s', 0.0):.2f} s",
                  f"largest velocity change per sample: surge {dn[0]:.5f} m/s, sway "
                  f"{dn[1]:.5f} m/s, yaw {dn[2]:.5f} rad/s",
@@ -85,7 +87,7 @@ class ReplayResult:
                  f"{d.get('refused_quaternion', 0)} bad quaternions "
                  f"({d.get('quaternion_normalised', 0)} normalised), "
                  f"{d.get('refused_old_stamp', 0)} old stamps, "
-                 f"{d.get('refused_stamp_jump', 0)} stamps far ahead, "
+                 f"{d.get('refused_stamp_jump', 0)} single future stamps, "
                  f"{d.get('refused_duplicate_stamp', 0)} duplicate stamps",
                  f"replayed in {self.wall_s:.2f} s"]
         if self.error:
