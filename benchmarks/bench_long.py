@@ -70,8 +70,9 @@ def rss_mb(procs) -> float:
     return tot / 2 ** 20
 
 
-def report(title, samples, *, per_proc=None):
-    """samples: (t_sim_s, cpu_s, wall_s, rss_mb) in time order."""
+def report(title, samples, *, per_proc=None, per_cpu=None, loads=None):
+    """samples: (t_sim_s, cpu_s, wall_s, rss_mb) in time order; per_proc: name -> RSS (MB)
+    samples; per_cpu: name -> (t_sim_s, cpu_s) samples; loads: 1-min load averages."""
     print(f"\n{title}")
     if len(samples) < 3:
         print("  too few samples")
@@ -91,6 +92,9 @@ def report(title, samples, *, per_proc=None):
     print(f"  per simulated minute: early {early[0]:.2f} s CPU / {early[1]:.2f} s wall, "
           f"late {late[0]:.2f} s CPU / {late[1]:.2f} s wall "
           f"(late/early CPU {late[0] / early[0] if early[0] else float('nan'):.3f})")
+    dts, dtw = samples[-1][0] - samples[0][0], samples[-1][2] - samples[0][2]
+    if dtw > 0:
+        print(f"  real-time factor {dts / dtw:.2f}x ({dts:.0f} s simulated in {dtw:.0f} s wall)")
     print(f"  RSS end - start: {samples[-1][3] - samples[0][3]:+.1f} MB over "
           f"{samples[-1][0] - samples[0][0]:.0f} s simulated")
     if per_proc:
@@ -98,7 +102,23 @@ def report(title, samples, *, per_proc=None):
         for name, vals in sorted(per_proc.items()):
             if len(vals) >= 3:
                 print(f"    {name:24s} {vals[0]:7.1f} {vals[len(vals) // 2]:7.1f} "
-                      f"{vals[-1]:7.1f}")
+                      f"{vals[-1]:7.1f}  (max {max(vals):7.1f})")
+    if per_cpu:
+        print("  per process CPU per simulated minute (s) early / late (late/early):")
+        for name, vals in sorted(per_cpu.items()):
+            vals = [v for v in vals if v[0] > 0.0]
+            if len(vals) < 10:
+                continue
+            k = max(1, len(vals) // 5)
+
+            def prate(a, b):
+                dt = b[0] - a[0]
+                return 60.0 * (b[1] - a[1]) / dt if dt > 0 else float("nan")
+            e, l_ = prate(vals[0], vals[k]), prate(vals[-1 - k], vals[-1])
+            print(f"    {name:24s} {e:7.3f} {l_:7.3f}  ({l_ / e if e else float('nan'):.3f})")
+    if loads:
+        print(f"  load average (1 min) over the run: min {min(loads):.2f} "
+              f"mean {sum(loads) / len(loads):.2f} max {max(loads):.2f}")
 
 
 def run_twin(profile_file: Path, log: bool, law: str, handling: str):
@@ -133,7 +153,7 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
     top = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                            start_new_session=True)
     root = psutil.Process(top.pid)
-    samples, per_proc = [], {}
+    samples, per_proc, per_cpu, loads = [], {}, {}, []
     w0 = time.perf_counter()
     state = {"t_sim": 0.0, "lines": 0}
 
@@ -161,11 +181,14 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
                     ct = p.cpu_times()
                     cpu += ct.user + ct.system
                     per_proc.setdefault(_name(p), []).append(p.memory_info().rss / 2 ** 20)
+                    per_cpu.setdefault(_name(p), []).append(
+                        (state["t_sim"], ct.user + ct.system))
                 except psutil.Error:
                     pass
             # while the test runs (the plant alive); the bag's evaluation afterwards is not it
             if any("csad_plant/plant" == _name(p) for p in nodes) and state["t_sim"] > 0.0:
                 samples.append((state["t_sim"], cpu, time.perf_counter() - w0, rss_mb(nodes)))
+                loads.append(os.getloadavg()[0])
             time.sleep(5.0)
     finally:
         if top.poll() is None:
@@ -174,7 +197,7 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
         th.join(5)
     print(f"run_4corner exit {top.returncode}")
     report(f"lockstep DDS graph (CPU summed over the nodes' processes; t_sim from the plant's "
-           f"progress lines)", samples, per_proc=per_proc)
+           f"progress lines)", samples, per_proc=per_proc, per_cpu=per_cpu, loads=loads)
     return top.returncode
 
 
