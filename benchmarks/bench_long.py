@@ -106,6 +106,8 @@ def report(title, samples, *, per_proc=None, per_cpu=None, loads=None):
     if per_cpu:
         print("  per process CPU per simulated minute (s) early / late (late/early):")
         for name, vals in sorted(per_cpu.items()):
+            if name.startswith("ros2 run"):
+                continue                # the launchers: no CPU
             vals = [v for v in vals if v[0] > 0.0]
             if len(vals) < 10:
                 continue
@@ -145,7 +147,8 @@ def run_twin(profile_file: Path, log: bool, law: str, handling: str):
 PROG_RE = re.compile(r"t = (\d+) s simulated")
 
 
-def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, out: Path):
+def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, out: Path,
+                 samples_csv: str | None = None):
     cmd = ["bash", str(ROOT / "scripts" / "run_4corner.sh"), "--profile", str(profile_file),
            "--controller", law, "--handling", handling, "--out", str(out), "--no-plots",
            "--timeout", str(timeout_s)]
@@ -153,7 +156,7 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
     top = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                            start_new_session=True)
     root = psutil.Process(top.pid)
-    samples, per_proc, per_cpu, loads = [], {}, {}, []
+    samples, per_proc, per_cpu, loads, csv_rows = [], {}, {}, [], []
     w0 = time.perf_counter()
     state = {"t_sim": 0.0, "lines": 0}
 
@@ -183,6 +186,10 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
                     per_proc.setdefault(_name(p), []).append(p.memory_info().rss / 2 ** 20)
                     per_cpu.setdefault(_name(p), []).append(
                         (state["t_sim"], ct.user + ct.system))
+                    csv_rows.append((state["t_sim"], round(time.perf_counter() - w0, 2),
+                                     _name(p).replace(" ", "_"), ct.user + ct.system,
+                                     round(per_proc[_name(p)][-1], 2),
+                                     os.getloadavg()[0]))
                 except psutil.Error:
                     pass
             # while the test runs (the plant alive); the bag's evaluation afterwards is not it
@@ -196,6 +203,13 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
             top.wait(60)
         th.join(5)
     print(f"run_4corner exit {top.returncode}")
+    if samples_csv:
+        # every 5 s sample of every node: t_sim_s, wall_s, process, cpu_s, rss_mb, load
+        with open(samples_csv, "w") as f:
+            f.write("t_sim_s,wall_s,process,cpu_s,rss_mb,load1\n")
+            for row in csv_rows:
+                f.write(",".join(str(v) for v in row) + "\n")
+        print(f"samples: {samples_csv} ({len(csv_rows)} rows)")
     report(f"lockstep DDS graph (CPU summed over the nodes' processes; t_sim from the plant's "
            f"progress lines)", samples, per_proc=per_proc, per_cpu=per_cpu, loads=loads)
     return top.returncode
@@ -239,6 +253,8 @@ def main():
     ap.add_argument("--no-log", action="store_true", help="the twin without its log only")
     ap.add_argument("--timeout", type=int, default=7200, help="run_4corner --timeout (s)")
     ap.add_argument("--out", default=None, help="run directory of the lockstep run")
+    ap.add_argument("--samples", default=None, metavar="CSV",
+                    help="lockstep: write every process' samples (t_sim, wall, CPU, RSS, load)")
     a = ap.parse_args()
     if not (a.twin or a.lockstep):
         ap.error("say --twin and/or --lockstep")
@@ -254,7 +270,7 @@ def main():
                 run_twin(pf, log, a.controller, a.handling)
         if a.lockstep:
             out = Path(a.out) if a.out else tmp / "run"
-            rc = run_lockstep(pf, a.controller, a.handling, a.timeout, out)
+            rc = run_lockstep(pf, a.controller, a.handling, a.timeout, out, a.samples)
         return rc
     finally:
         if not a.out:
