@@ -214,6 +214,35 @@ def test_the_first_sample_after_a_long_drop_out_is_used(kind, gap_s):
 
 
 @pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_single_future_stamps_anywhere_leave_no_trace_and_drop_outs_lose_no_sample(kind, seed):
+    """A property over random streams: drop-outs of 0.1-3 s and single poses stamped 1.5-20 s
+    ahead (where the stream goes on after them). Every true sample is answered at its own
+    stamp, and the estimates are bit for bit those of the same stream without the future
+    stamps; each future stamp is counted refused_stamp_jump, nothing else is refused."""
+    rng = np.random.default_rng(seed)
+    est, pose = steady(kind)
+    ref, _ = steady(kind)
+    ks, k = [], 0
+    while k < 3000:
+        ks.append(k)
+        k += 1 + (int(rng.integers(10, 300)) if rng.random() < 0.01 else 0)   # a drop-out
+    regular = [i for i in range(len(ks) - 1) if ks[i + 1] == ks[i] + 1 and i > 10]
+    ahead = set(rng.choice(regular, size=8, replace=False).tolist())
+    got, want = [], []
+    for i, k in enumerate(ks):
+        want.append(_run(ref, [(k * 0.01, pose(k))])[0])
+        got += _run(est, [(k * 0.01, pose(k))])
+        if i in ahead:
+            _run(est, [(k * 0.01 + float(rng.uniform(1.5, 20.0)), pose(k))])
+    assert got == want
+    assert all(g[4] and g[0] == k * 0.01 for g, k in zip(got, ks))
+    c = est.counters
+    assert c.refused_stamp_jump == len(ahead) and c.refused() == len(ahead)
+    assert c.resumed_after_gap == ref.counters.resumed_after_gap
+
+
+@pytest.mark.parametrize("kind", KINDS)
 def test_a_bad_sample_first_after_a_long_drop_out_is_answered_and_counted_once(kind):
     """The first sample after a 2 s drop-out has a zero quaternion: refused for its content,
     answered dead-reckoned at its stamp like any such sample (before: not answered, and counted
