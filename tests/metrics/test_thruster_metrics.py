@@ -4,6 +4,7 @@ open-water laws; a ramp's IADC is |delta thrust|; the azimuth IADC takes the sho
 the join waits for the command and refuses bad stamps and bad commands as for the other
 streams; evaluate recomputes the figures from a bag and checks them against the live summary."""
 import math
+from pathlib import Path
 
 import pytest
 
@@ -411,3 +412,37 @@ def test_metrics_node_without_its_thruster_input_is_not_ok(ros):
         assert "none complete: no thrusters" in st.message
     finally:
         node.destroy_node()
+
+
+def _profiles():
+    from csad_bringup.profiles import available
+    return [*available(), str(Path(__file__).parents[1] / "thrusters" / "lab2_six.yaml")]
+
+
+@pytest.mark.core
+@pytest.mark.parametrize("profile", _profiles())
+def test_the_metrics_propellers_are_the_allocators_in_every_profile(profile):
+    """The metrics node's ``propeller.*`` are a copy of the allocator's ``thrusters.propeller.*``
+    (ROS 2 parameters are per node, and the metrics node runs on the shore host, apart from the
+    allocator on the vessel: it holds its own). Nothing else holds the two equal, so this test
+    does, for every profile shipped, as the twin reads them (csad_bringup.profiles, twin's
+    allocator_config) and as the graph's nodes get them (csad_bringup.pipeline): the shaft
+    energy is computed with the propellers of the thrusters the allocator commands."""
+    from csad_bringup.pipeline import describe
+    from csad_bringup.profiles import load_profile
+    from csad_bringup.twin import allocator_config
+    from csad_common.paramfile import core_parameters
+    from csad_metrics.config import MetricsConfig
+    from csad_model.config import build
+    from csad_thrusters.config import AllocatorConfig
+    prof = load_profile(profile)
+    assert prof.metrics.propeller == allocator_config(prof.path).thrusters.propeller
+    pipe = describe(profile)
+
+    def built(cls, node):
+        values = core_parameters(pipe.node(node).parameters())
+        values.pop("use_sim_time", None)
+        return build(cls, values)
+    if pipe.six:
+        assert built(MetricsConfig, "metrics").propeller == \
+            built(AllocatorConfig, "allocator").thrusters.propeller

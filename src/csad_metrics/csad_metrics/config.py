@@ -12,5 +12,7 @@ class MetricsConfig:
     run_dir: str = param("", "directory for summary.json and metrics.csv ('' = none)")
     publish_every: int = param(10, "publish live metrics every N samples", lo=1, hi=100000)
     #: the propellers of the per-thruster shaft power (csad_metrics.core.shaft_power_w); the
-    #: thrusters' own defaults (csad_thrusters.config), to be kept equal to the allocator's
+    #: thrusters' own defaults (csad_thrusters.config), a copy of the allocator's
+    #: thrusters.propeller (parameters are per node, and this node runs on the shore host):
+    #: tests/metrics/test_thruster_metrics.py holds the two equal in every profile
     propeller: PropellerConfig = PropellerConfig()
