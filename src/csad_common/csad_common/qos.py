@@ -10,6 +10,19 @@ poses); KEEP_ALL made the plant's publish fail once the writer's history filled.
 holds only unacknowledged samples, so a subscriber that keeps up costs nothing; rclpy's own
 /clock subscription (use_sim_time) is best effort and takes just the newest. Latched topics
 (states such as the leg or the completion flag) keep their newest value.
+
+What the depth and the reliability cost (issue 15, ``python benchmarks/bench_delivery.py
+--only suspects --reps 3``, receiving-process CPU per delivery, 1000 Odometry one every 2 ms,
+medians of 3 interleaved rounds, 14 Dec 2026): nothing measurable. At load 1: DATA 62 us,
+KEEP_LAST 1000 +2 us (-47..+63 over the rounds), KEEP_ALL -6 (-39..+18), best effort on both
+sides +7 (-37..+15); at load 8-9: KEEP_LAST 1000 +1, KEEP_LAST 100 +13, KEEP_ALL +19 (-35..+32),
+best effort +15. The history holds only what is not yet taken, so its depth is not searched
+per sample; heartbeats and acknowledgements are not what a delivery costs either. What does
+cost is the wake-up: one message per wake-up 55-62 us (load 1) against 28 us each when four
+arrive together, or when the reader wakes every 20 ms and drains its queue (see
+docs/LOCKSTEP.md, "What a delivery costs"). So the depths stay: every message is kept
+(``tests/common/test_qos_lag.py``: a reader that stalls gets all 3000 of a burst in order, one
+of depth 100 does not).
 """
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 
