@@ -85,7 +85,12 @@ cmds = {
     "plant": ["csad_plant", "plant", "--ros-args", *ns, "--params-file", prof,
               "-p", "node.mode:=realtime", "-p", f"node.realtime_loop:={args.loop}",
               "-p", f"node.realtime_priority:={args.plant_priority}",
-              "-p", f"node.realtime_warmup_s:={args.warmup}"],
+              "-p", f"node.realtime_warmup_s:={args.warmup}",
+              # the start barrier (as csad_bringup.pipeline sets it): no sample before these
+              # nodes announce their inputs connected
+              "-p", "node.wait_ready:=" + ",".join(
+                  ["estimator", "guidance", "controller"]
+                  + ([] if args.generalized else ["allocator"]))],
 }
 if args.generalized:
     cmds["plant"] += ["-p", "thrusters.model:=generalized"]
@@ -179,16 +184,28 @@ if args.hops:
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
     from csad_common.realtime import RunStats
-    clk = node.get_clock()
+    import struct
+    stamp_of = struct.Struct("<iI").unpack_from      # the header's stamp, after the CDR
+    clk = node.get_clock()                             # encapsulation (4 bytes)
+    hop_t0 = []                                        # the first stamp seen (ns)
     for topic, typ in (("qualisys/pose", PoseStamped), ("state/estimate", Odometry),
                        ("guidance/target", MultiDOFJointTrajectory),
                        ("control/tau", WrenchStamped), ("thrusters/command", JointState)):
-        st = hops[topic] = RunStats()
+        st = hops[topic] = (RunStats(), RunStats())     # whole run, the first 5 s
 
-        def cb(msg, st=st):
-            s = msg.header.stamp
-            st.add((clk.now().nanoseconds - (s.sec * 1_000_000_000 + s.nanosec)) * 1e-9)
-        node.create_subscription(typ, "/csad/" + topic, cb, qos_profile_sensor_data)
+        def cb(data, st=st):
+            now = clk.now().nanoseconds
+            sec, nsec = stamp_of(data, 4)
+            ns = sec * 1_000_000_000 + nsec
+            if not hop_t0:
+                hop_t0.append(ns)
+            at = (ns - hop_t0[0]) * 1e-9                 # s since the run's first sample
+            st[0].add((now - ns) * 1e-9, at)
+            if at < 5.0:
+                st[1].add((now - ns) * 1e-9, at)
+        # raw: the stamp read from the bytes (no message built: this script's own delay)
+        node.create_subscription(typ, "/csad/" + topic, cb, qos_profile_sensor_data,
+                                 raw=True)
 
 time.sleep(1.0 + args.start_delay)
 start("plant")
@@ -274,12 +291,20 @@ print(f"  samples published {g('samples_published', 0):.0f} = answered in time "
 print(f"  last 6000 forces: p50 {g('latency_p50_ms'):.2f} ms, p99 {g('latency_p99_ms'):.2f} ms,"
       f" max {g('latency_max_ms'):.2f} ms (the CONTRACT's rolling keys)")
 if hops:
-    print("  per hop, arrival at this script - the sample's stamp (whole run):")
-    for topic, st in hops.items():
+    print("  per hop, arrival at this script - the sample's stamp (whole run; + the p50 step "
+          "from the hop before; the first 5 s apart: the start-up):")
+    prev = None
+    for topic, (st, st5) in hops.items():
         s = st.summary_ms("h")
         if s:
-            print(f"    {topic:<18} p50 {s['h_p50_ms']:.2f} ms, p99 {s['h_p99_ms']:.2f} ms, "
-                  f"max {s['h_max_ms']:.2f} ms ({s['h_n']})")
+            step = f" (+{s['h_p50_ms'] - prev:.2f})" if prev is not None else ""
+            prev = s["h_p50_ms"]
+            s5 = st5.summary_ms("h")
+            print(f"    {topic:<18} p50 {s['h_p50_ms']:.2f} ms{step}, p99 {s['h_p99_ms']:.2f} ms, "
+                  f"p99.9 {s['h_p999_ms']:.2f} ms, max {s['h_max_ms']:.2f} ms at "
+                  f"{s.get('h_max_at_s', float('nan')):.1f} s ({s['h_n']}); first 5 s: max "
+                  f"{s5.get('h_max_ms', float('nan')):.2f} ms at "
+                  f"{s5.get('h_max_at_s', float('nan')):.2f} s")
 print("  per process: CPU per second of run, memory (RSS) growth; garbage collections "
       "(CSAD_RT_REPORT):")
 reports = {}

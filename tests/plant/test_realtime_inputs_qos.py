@@ -67,6 +67,7 @@ def test_a_best_effort_force_reaches_the_realtime_plant(ros):
     drv = rclpy.create_node("be_force")
     pub = drv.create_publisher(WrenchStamped, "control/tau", qos_profile_sensor_data)
     ex = _executor(plant, drv)
+    plant.start_realtime()                    # in process: no run(), no start barrier
     try:
         assert plant.sub_tau.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
         assert spin_until(ex, lambda: pub.get_subscription_count() > 0)
@@ -104,6 +105,7 @@ def test_a_force_older_than_max_force_age_is_refused_counted_and_warned(ros):
     diags = []
     drv.create_subscription(DiagnosticArray, "/diagnostics", diags.append, DIAG)
     ex = _executor(plant, drv)
+    plant.start_realtime()
 
     def now_ns():
         return drv.get_clock().now().nanoseconds
@@ -150,6 +152,9 @@ def test_the_timer_loop_remains_selectable(ros):
                                            Parameter("node.realtime_loop", value="timer")])
     ex = _executor(plant)
     try:
+        assert plant.loop is None and plant.timer is None    # nothing before the start
+        plant.start_realtime()
+        plant.start_realtime()                                 # twice is once
         assert plant.loop is None and plant.timer is not None
         assert spin_until(ex, lambda: plant.counts["samples"] >= 5)
     finally:

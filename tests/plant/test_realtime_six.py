@@ -47,6 +47,7 @@ def test_allocator_commands_drive_the_realtime_six_thruster_plant_and_a_failure_
     ex = SingleThreadedExecutor()
     for n in (plant, alloc, ctl):
         ex.add_node(n)
+    plant.start_realtime()                    # in process: no run(), no start barrier
 
     def thruster_status():
         return [s for a in diags for s in a.status if s.name == "csad/thrusters"]

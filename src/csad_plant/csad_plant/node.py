@@ -20,6 +20,13 @@ arrives (the answer to that measurement) or ``node.lockstep_timeout_s`` of wall 
 diagnostic error, the thrust is held). In a drop-out (no measurement) it waits for nothing and
 holds the thrust. Then it integrates to t_{k+1}. Every message carries the stamp of the sample it
 answers, so a run is reproducible and runs as fast as the graph answers.
+
+Real time (``node.mode: realtime``): ``run()`` passes the same start barrier first (the answerer,
+the recorder's subscriptions, ``node.wait_ready``, the plant's own links; at most
+``node.startup_timeout_s``), then starts the 100 Hz loop (:meth:`PlantNode.start_realtime`; a
+node spun in process calls it itself). Each sample publishes the pose first (and the thesis'
+measurement), then the truth, the thrusters' state and the fault reports; a force answering a
+sample older than ``node.max_force_age_s`` is refused and counted.
 """
 from __future__ import annotations
 
@@ -131,7 +138,7 @@ class PlantNode(Node):
         self.timer = None
         self.loop = None                # realtime: the loop thread (node.realtime_loop thread)
         if not self.lockstep:
-            self._realtime_start(npc)
+            self._realtime_setup(npc)
         self.get_logger().info(
             f"plant ready: {self.node_params.config.mode}, {1.0 / self.plant.dt:.0f} Hz, vessel "
             f"{self.params.config.dynamics.vessel}, capture "
@@ -338,10 +345,9 @@ class PlantNode(Node):
     #: answer to the period's sample normally arrived, well before the next sample.
     HEALTH_PHASE = 0.5
 
-    def _realtime_start(self, npc):
-        """Real time: the sample ledger, the whole-run statistics and the 100 Hz loop: a thread
-        on absolute deadlines (csad_common.realtime.LoopThread, node.realtime_loop thread) or
-        an rclpy wall timer in the executor (timer)."""
+    def _realtime_setup(self, npc):
+        """Real time: the sample ledger and the whole-run statistics (the loop starts in
+        :meth:`start_realtime`)."""
         self._t0_ns = self.get_clock().now().nanoseconds
         self._rt_lock = threading.Lock()        # the plant's state: loop thread vs executor
         self.counts["refused_stale"] = 0
@@ -355,7 +361,16 @@ class PlantNode(Node):
         self._lost_reported = 0
         self._answers_seen = 0
         self.loop_note = ""
-        if npc.realtime_loop == "timer":
+
+    def start_realtime(self):
+        """Real time: start the 100 Hz loop, a thread on absolute deadlines
+        (csad_common.realtime.LoopThread, node.realtime_loop thread) or an rclpy wall timer in
+        the executor (timer). :meth:`run` calls it after the start barrier; a node spun in
+        process calls it itself. Twice is once."""
+        if self.lockstep or self.loop is not None or self.timer is not None:
+            return
+        self._t0_ns = self.get_clock().now().nanoseconds
+        if self.node_params.config.realtime_loop == "timer":
             self.timer = self.create_timer(self.plant.dt, self._realtime_step)
         else:
             self.loop = rt.LoopThread(self.ns, self._realtime_tick, name="csad-plant-loop",
@@ -586,8 +601,13 @@ class PlantNode(Node):
         return t_ns
 
     def run(self, ex):
-        """The lockstep loop (realtime mode just spins)."""
+        """The lockstep loop. Real time: the same start barrier (the answerer, the recorder's
+        subscriptions, the ready nodes, the plant's own links: no sample is published before
+        the graph that answers it is matched, and this process's executor and policy are in
+        place before the first one), then the loop, and spin."""
         if not self.lockstep:
+            self.wait_for_graph(ex)
+            self.start_realtime()
             while rclpy.ok() and not self.stopped:
                 ex.spin_once(timeout_sec=0.1)
             return 1 if self.stopped else 0
