@@ -10,7 +10,7 @@ step (the bag's state/truth count over the interval): a main thread's context sw
 against the node's deliveries per step (``bench_lockstep.py``) says whether its messages arrive
 one wake-up each.
 
-Run: python benchmarks/bench_threads.py [SECONDS] [--bag DIR]   (default 60 s)
+Run: python benchmarks/bench_threads.py [SECONDS] [--bag DIR] [--tag TEXT]   (default 60 s)
 """
 import argparse
 import os
@@ -18,7 +18,8 @@ import time
 from pathlib import Path
 
 
-def procs():
+def procs(tag=None):
+    """{pid: executable} of the csad node processes (whose command line holds ``tag``)."""
     out = {}
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
@@ -28,7 +29,7 @@ def procs():
         except OSError:
             continue
         exe = next((c.decode() for c in cmd if b"/lib/csad_" in c), None)
-        if exe:
+        if exe and (tag is None or tag.encode() in b" ".join(cmd)):
             out[int(pid)] = exe.rsplit("/", 1)[-1]
     return out
 
@@ -67,8 +68,12 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("seconds", nargs="?", type=float, default=60.0)
     ap.add_argument("--bag", default=None, help="the run's bag directory: figures per step")
+    ap.add_argument("--tag", default=None,
+                    help="only the processes whose command line holds this (e.g. the run's "
+                         "directory; default: the bag's parent with --bag, else every csad node)")
     a = ap.parse_args()
-    names = procs()
+    tag = a.tag or (str(Path(a.bag).resolve().parent) if a.bag else None)
+    names = procs(tag)
     p0 = {pid: threads(pid) for pid in names}
     s0 = steps_in(a.bag)
     time.sleep(a.seconds)
