@@ -28,6 +28,14 @@ A Foxglove WebSocket server (foxglove-sdk) in front of the ROS graph:
 - its own channel ``/csad/live/scene`` (foxglove.SceneUpdate) draws the ship's outline at the
   estimate, its path, the target and the governed reference in ``map_ned``.
 
+The same bridge runs in the recorder's process (``ros2 run csad_metrics record ... --live``,
+what ``scripts/run_4corner.sh --live`` starts): its message source is then the recorder's own
+deliveries through a tap (``live_core.Tap``, the same rules as its readers: the newest message
+of a stream, every message of an event topic, /clock first), so an app watching adds no reader
+to the graph; only the recorded topics are served (not /rosout, /parameter_events). One
+implementation, two sources (:class:`ReaderSource`, ``live_core.Tap``); the standalone
+``live`` stays for a graph without our recorder (or a bag replay).
+
 Binds 127.0.0.1 unless ``--host`` says otherwise (with a warning: it exposes the graph).
 Prints ``live: ws://HOST:PORT (open in Foxglove: ...)`` on start; SIGINT/SIGTERM end it cleanly.
 ``CSAD_LIVE_DEBUG=1`` shows the SDK's log (clients connecting, dropped messages).
