@@ -63,7 +63,7 @@ elif mode.endswith("odomstate"):
 else:
     def cb(m):
         count[0] += 1
-sub = node.create_subscription(Odometry, "bench_delivery", cb, DATA, raw=raw)
+sub = node.create_subscription(Odometry, sys.argv[2], cb, DATA, raw=raw)
 if mode.startswith("events"):
     from rclpy.experimental.events_executor import EventsExecutor
     ex = EventsExecutor()
@@ -151,7 +151,7 @@ def cb(m):
     if clock_now:
         node.get_clock().now().nanoseconds
     count[0] += 1
-subs = [node.create_subscription(Odometry, f"bench_suspect_{k}", cb, qos, raw=cfg.get("raw", True))
+subs = [node.create_subscription(Odometry, f"{cfg['prefix']}_{k}", cb, qos, raw=cfg.get("raw", True))
         for k in range(cfg["topics"])]
 fired = [0]
 timers = [node.create_timer(cfg.get("timer_s", 1.0), lambda: fired.__setitem__(0, fired[0] + 1))
@@ -245,7 +245,7 @@ qos = QoSProfile(history=HistoryPolicy.KEEP_LAST if cfg["depth"] > 0 else Histor
                  depth=max(cfg["depth"], 1),
                  reliability=ReliabilityPolicy.RELIABLE if cfg["reliable"] else
                  ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-subs = [node.create_subscription(Odometry, f"bench_suspect_{k}", lambda m: None, qos, raw=True)
+subs = [node.create_subscription(Odometry, f"{cfg['prefix']}_{k}", lambda m: None, qos, raw=True)
         for k in range(cfg["topics"])]
 print("ready", flush=True)
 try:
@@ -324,6 +324,9 @@ def suspects(node, n, period, only=None, reps=1):
     return rounds
 
 
+_SEQ = [0]
+
+
 def _suspects_round(node, n, period, names):
     from nav_msgs.msg import Odometry
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -345,7 +348,10 @@ def _suspects_round(node, n, period, names):
     for name, what, over in SUSPECTS:
         if name not in names:
             continue
-        cfg = dict(BASE, **over)
+        # topics of their own: a killed receiver's readers stay matched until their lease
+        # expires, and a reliable writer keeps sending to them (the publisher's CPU)
+        _SEQ[0] += 1
+        cfg = dict(BASE, **over, prefix=f"bench_suspect_{os.getpid()}_{_SEQ[0]}")
         if cfg["depth"] > 0:
             qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=cfg["depth"],
                              reliability=ReliabilityPolicy.RELIABLE if cfg["reliable"] else
@@ -354,7 +360,7 @@ def _suspects_round(node, n, period, names):
             qos = QoSProfile(history=HistoryPolicy.KEEP_ALL,
                              reliability=ReliabilityPolicy.RELIABLE if cfg["reliable"] else
                              ReliabilityPolicy.BEST_EFFORT, durability=DurabilityPolicy.VOLATILE)
-        pubs = [[node.create_publisher(Odometry, f"bench_suspect_{k}", qos)
+        pubs = [[node.create_publisher(Odometry, f"{cfg['prefix']}_{k}", qos)
                  for _ in range(cfg["writers"])] for k in range(cfg["topics"])]
         clock_pub = node.create_publisher(Clock, "/clock", CLOCK) if cfg["sim_time"] else None
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"])
@@ -457,8 +463,8 @@ def sample_odom():
                     (1e-4, 1e-4, 1e-4), (1e-3, 1e-3, 1e-3))
 
 
-def start_sub(mode):
-    p = subprocess.Popen([sys.executable, "-c", SUB, mode], stdin=subprocess.PIPE,
+def start_sub(mode, topic):
+    p = subprocess.Popen([sys.executable, "-c", SUB, mode, topic], stdin=subprocess.PIPE,
                          stdout=subprocess.PIPE, text=True)
     line = p.stdout.readline()
     if line.strip() != "ready":
@@ -483,8 +489,11 @@ def delivery(node, n, period):
           f"message ({n} messages, one every {period * 1e3:g} ms; its idle CPU subtracted):")
     res = {}
     for k, (mode, what) in enumerate(MODES):
-        pub = node.create_publisher(Odometry, f"bench_delivery", DATA)
-        p = start_sub(mode)
+        # a topic of its own: the killed subscribers' readers stay matched until their lease
+        # expires, and a reliable writer goes on sending to them
+        topic = f"bench_delivery_{os.getpid()}_{k}"
+        pub = node.create_publisher(Odometry, topic, DATA)
+        p = start_sub(mode, topic)
         try:
             wait_matched(node, pub)
             p.stdin.write("idle\n")
@@ -532,8 +541,9 @@ def publish_cost(node, n, period):
     for _ in range(n):
         time.sleep(period)
     idle = (time.process_time() - c0) / n
-    pub = node.create_publisher(Odometry, "bench_delivery", DATA)
-    p = start_sub("events_once_raw")
+    topic = f"bench_delivery_{os.getpid()}_publish"
+    pub = node.create_publisher(Odometry, topic, DATA)
+    p = start_sub("events_once_raw", topic)
     wait_matched(node, pub)
     msg = sample_odom()
     pre = fastsub.odom_cdr((1.0, 2.0, 0.3), (0.1, 0.0, 0.01), 0, 123456789, (1e-4,) * 3,
