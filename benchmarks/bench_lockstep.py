@@ -5,7 +5,7 @@ step, times the subscriptions of each topic seen on the graph by a probe during 
 against the cost of the message work a step needs, measured here in-process.
 
 Run: python benchmarks/bench_lockstep.py [--size 4.0] [--controller l1] [--handling mrs]
-     [--until-s S] [--no-micro] [--set NODE.PARAM=VALUE ...]
+     [--until-s S] [--no-micro] [--set NODE.PARAM=VALUE ...] [--threads S]
 (--size 0.5 shrinks the square for a quick look; --until-s 60 ends the run after 60 s
 simulated, for a short measurement under load; --set plant.node.clock_period_s=0.0 runs a
 profile variant, e.g. /clock at every step, the former graph, for a before/after.)
@@ -283,10 +283,25 @@ def main():
                     help="a profile parameter for this run, e.g. plant.node.clock_period_s=0.0")
     ap.add_argument("--no-micro", action="store_true",
                     help="only the run (no in-process message work and publish cost)")
+    ap.add_argument("--threads", type=float, default=0.0, metavar="S",
+                    help="also sample every node's threads for S s of wall time from the "
+                         "plant's first progress line (benchmarks/bench_threads.py: CPU and "
+                         "context switches per step, Python thread against Fast DDS')")
     args = ap.parse_args()
     load0 = os.getloadavg()
+    threads_out = []
+
+    def on_line(line):
+        m = re.match(r"run directory: (\S+)", line.strip())
+        if args.threads > 0 and m and not threads_out:
+            threads_out.append("")
+            threading.Thread(target=_sample_threads, args=(Path(m.group(1)), args.threads,
+                                                           threads_out), daemon=True).start()
     r = run_4corner(args.size, args.controller, args.handling, until_sim_s=args.until_s,
-                    probe=True, sets=args.set)
+                    probe=True, sets=args.set, on_line=on_line)
+    t_wait = time.monotonic() + 10.0
+    while args.threads > 0 and len(threads_out) < 2 and time.monotonic() < t_wait:
+        time.sleep(0.2)
     load1 = os.getloadavg()
     if r.get("probe_set"):
         print(f"plant parameters set by the probe: {r['probe_set']}")
@@ -308,6 +323,9 @@ def main():
           f"{r['step_cpu_us']:7.0f} us/step "
           f"(2 cores: at best {2.0 / (total / steps) / 100:.1f}x real time on CPU alone)")
     message_breakdown(r, steps)
+    if args.threads > 0:
+        print("\n" + (threads_out[1] if len(threads_out) > 1 else
+                      "threads: no sample (the run ended before the window)"))
     if r["completed"]:
         tot = json.loads((r["out"] / "summary.json").read_text())["metrics"]["total"]
         print("\nthe run's numbers (summary.json): " + ", ".join(
@@ -316,6 +334,24 @@ def main():
     if not args.no_micro:
         message_work()
         publish_cost()
+
+
+def _sample_threads(run_dir: Path, seconds: float, out: list):
+    """bench_threads.py over ``seconds`` from the plant's first progress line (this run's
+    processes only: their command lines hold the run's folder); its report into ``out``."""
+    plant = run_dir / "logs" / "plant.log"
+    t_end = time.monotonic() + 120.0
+    while time.monotonic() < t_end:
+        try:
+            if any(PROGRESS.match(ln) for ln in plant.read_text().splitlines()):
+                break
+        except OSError:
+            pass
+        time.sleep(0.2)
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "bench_threads.py"),
+                        str(seconds), "--bag", str(run_dir / "bag"), "--tag",
+                        str(run_dir.parent)], capture_output=True, text=True)
+    out.append(r.stdout + r.stderr)
 
 
 def message_breakdown(r, steps):
