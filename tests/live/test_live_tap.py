@@ -112,8 +112,11 @@ def _run(tmp_path, name, *, watch: bool, tap_raises: bool = False):
             errors.append(exc)
     th = threading.Thread(target=app, daemon=True)
     try:
+        # the latched topic's first message too (its publisher keeps only the last one: a
+        # message published before the recorder has it would replace it)
         assert spin_until(ex, lambda: set(pubs) <= set(rec.subs) and all(
-            p.get_subscription_count() >= 1 for p in pubs.values()), timeout_s=20.0)
+            p.get_subscription_count() >= 1 for p in pubs.values()) and rec.received >= 1,
+            timeout_s=20.0)
         if watch:
             th.start()
             # the app subscribed every recorded topic: the tap takes them
