@@ -6,6 +6,7 @@ against the cost of the message work a step needs, measured here in-process.
 
 Run: python benchmarks/bench_lockstep.py [--size 4.0] [--controller l1] [--handling mrs]
      [--until-s S] [--no-micro] [--set NODE.PARAM=VALUE ...] [--threads S]
+     [--shadow once|drain20]
 (--size 0.5 shrinks the square for a quick look; --until-s 60 ends the run after 60 s
 simulated, for a short measurement under load; --set plant.node.clock_period_s=0.0 runs a
 profile variant, e.g. /clock at every step, the former graph, for a before/after.)
@@ -83,6 +84,65 @@ try:
         rclpy.spin_once(n, timeout_sec=0.1)
 except Exception:
     pass
+"""
+
+
+#: A reader beside the graph that subscribes what the recorder records (every /csad/ topic and
+#: /clock, raw, qos.DATA, an empty callback) and takes its messages either as the nodes do
+#: (argv[1] "once": EventsExecutor.spin_once(0.1) in a loop) or waking every argv[2] ms of wall
+#: time and draining the queue ("drain"); on SIGTERM it prints its CPU from the first
+#: state/truth on, the state/truth count and the messages taken, as JSON.
+SHADOW = """
+import json, os, signal, sys, time, rclpy
+from rclpy.experimental.events_executor import EventsExecutor
+from csad_common.msgtypes import message_class
+from csad_common.qos import DATA
+mode, drain_ms = sys.argv[1], float(sys.argv[2])
+rclpy.init()
+n = rclpy.create_node('bench_shadow')
+count, truth, mark = [0], [0], {}
+def cb(topic):
+    def f(data):
+        count[0] += 1
+        if topic.endswith('/state/truth'):
+            if not mark:
+                mark['c0'], mark['n0'] = time.process_time(), count[0]
+            truth[0] += 1
+    return f
+subs = {}
+def stop(*_):
+    c1 = time.process_time()
+    print(json.dumps({'cpu': c1 - mark.get('c0', c1), 'truth': truth[0],
+                      'n': count[0] - mark.get('n0', count[0]), 'topics': len(subs)}), flush=True)
+    os._exit(0)
+signal.signal(signal.SIGTERM, stop)
+ex = EventsExecutor()
+ex.add_node(n)
+t_disc = time.monotonic() + 8.0
+while time.monotonic() < t_disc:
+    for topic, types in n.get_topic_names_and_types():
+        if topic in subs or not (topic.startswith('/csad/') or topic == '/clock'):
+            continue
+        if topic.endswith('/recorder/progress'):
+            continue
+        try:
+            subs[topic] = n.create_subscription(message_class(types[0]), topic, cb(topic),
+                                                DATA, raw=True)
+        except Exception:
+            pass
+    ex.spin_once(timeout_sec=0.2)
+print('subscribed ' + str(len(subs)), file=sys.stderr, flush=True)
+if mode == 'drain':
+    while True:
+        time.sleep(drain_ms / 1e3)
+        misses = 0
+        while misses < 2:
+            c = count[0]
+            ex.spin_once(timeout_sec=0.0)
+            misses = misses + 1 if count[0] == c else 0
+else:
+    while True:
+        ex.spin_once(timeout_sec=0.1)
 """
 
 
@@ -283,6 +343,11 @@ def main():
                     help="a profile parameter for this run, e.g. plant.node.clock_period_s=0.0")
     ap.add_argument("--no-micro", action="store_true",
                     help="only the run (no in-process message work and publish cost)")
+    ap.add_argument("--shadow", default=None, metavar="once|drainMS",
+                    help="a recorder-like reader beside the graph (every /csad/ topic and "
+                         "/clock, raw, empty callbacks), taking its messages as the nodes do "
+                         "('once') or waking every MS ms and draining its queue ('drain20'): "
+                         "its CPU per step")
     ap.add_argument("--threads", type=float, default=0.0, metavar="S",
                     help="also sample every node's threads for S s of wall time from the "
                          "plant's first progress line (benchmarks/bench_threads.py: CPU and "
@@ -291,7 +356,16 @@ def main():
     load0 = os.getloadavg()
     threads_out = []
 
+    shadow = []
+
     def on_line(line):
+        d = re.search(r", domain (\d+)$", line.strip())
+        if args.shadow and d and not shadow:
+            mode, ms = ("drain", float(args.shadow[5:] or 20)) \
+                if args.shadow.startswith("drain") else ("once", 0.0)
+            shadow.append(subprocess.Popen([sys.executable, "-c", SHADOW, mode, str(ms)],
+                                           stdout=subprocess.PIPE, text=True,
+                                           env=probe_env(d.group(1))))
         m = re.match(r"run directory: (\S+)", line.strip())
         if args.threads > 0 and m and not threads_out:
             threads_out.append("")
@@ -323,6 +397,19 @@ def main():
           f"{r['step_cpu_us']:7.0f} us/step "
           f"(2 cores: at best {2.0 / (total / steps) / 100:.1f}x real time on CPU alone)")
     message_breakdown(r, steps)
+    if shadow:
+        sp = shadow[0]
+        sp.terminate()
+        try:
+            res = json.loads(sp.communicate(timeout=20)[0].strip().splitlines()[-1])
+            per = res["cpu"] / res["truth"] * 1e6 if res["truth"] else float("nan")
+            print(f"\nshadow reader ({args.shadow}): {res['topics']} topics, {res['n']} "
+                  f"messages over {res['truth']} steps ({res['n'] / max(res['truth'], 1):.2f} "
+                  f"a step): {per:.0f} us of CPU a step, "
+                  f"{res['cpu'] / max(res['n'], 1) * 1e6:.1f} us a message")
+        except (subprocess.TimeoutExpired, IndexError, ValueError, KeyError) as exc:
+            sp.kill()
+            print(f"\nshadow reader: no result ({exc!r})")
     if args.threads > 0:
         print("\n" + (threads_out[1] if len(threads_out) > 1 else
                       "threads: no sample (the run ended before the window)"))
