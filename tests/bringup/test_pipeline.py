@@ -91,8 +91,9 @@ def test_six_thrusters_add_the_allocator_and_the_barrier_waits_for_it():
 def test_run_extras_reach_their_nodes():
     p = pl.describe("lab2", law="npnv", handling="mrs+cg", seed=4, run_dir="/tmp/r x",
                     live_port=0, mode="realtime")
-    assert p.names[0] == "recorder" and "live" in p.names
-    assert p.node("recorder").args == ("-o", "/tmp/r x/bag")
+    # with a run directory the recorder's process serves the live view (record --live)
+    assert p.names[0] == "recorder" and "live" not in p.names
+    assert p.node("recorder").args == ("-o", "/tmp/r x/bag", "--live", "--live-port", "0")
     c = _p(p.node("controller"))
     assert c["law"] == "npnv" and c["handling"] == "mrs+cg"
     m = _p(p.node("metrics"))
@@ -101,9 +102,14 @@ def test_run_extras_reach_their_nodes():
     pp = _p(p.node("plant"))
     assert pp["seed"] == "4" and pp["node.mode"] == "realtime"
     assert all(not n.use_sim_time for n in p.nodes)                       # wall clock
-    live = p.node("live")
+    rec = p.node("recorder")
+    assert rec.has(pl.ADDRESS) and not rec.has(pl.OPTIONAL)
+    assert "recorder" not in p.wait_ready()
+    # without a run directory (no recorder): the standalone bridge, optional
+    solo = pl.describe("lab2", live_port=0)
+    live = solo.node("live")
     assert live.has(pl.OPTIONAL) and live.has(pl.ADDRESS) and live.namespace is None
-    assert "live" not in p.wait_ready() and "recorder" not in p.wait_ready()
+    assert "live" not in solo.wait_ready() and "recorder" not in solo.names
 
 
 @pytest.mark.core

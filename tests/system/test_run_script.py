@@ -255,7 +255,9 @@ def test_live_starts_the_view_and_prints_its_address(tmp_path):
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     m = re.search(r"^live view: ws://127\.0\.0\.1:(\d+) ", r.stdout, re.M)
     assert m and int(m.group(1)) > 0, r.stdout
-    assert "live: ws://127.0.0.1:" in (out / "logs" / "live.log").read_text()
+    # served from the recorder's process (record --live): no bridge process of its own
+    assert "recorder: ws://127.0.0.1:" in (out / "logs" / "recorder.log").read_text()
+    assert not (out / "logs" / "live.log").exists()
     assert "agrees with the live summary" in r.stdout
     r = run_script("--live-port", "x")
     assert r.returncode == 2 and "--live-port 'x'" in r.stderr
