@@ -109,7 +109,7 @@ def report(title, samples, *, per_proc=None, per_cpu=None, loads=None):
             if name.startswith("ros2 run"):
                 continue                # the launchers: no CPU
             vals = [v for v in vals if v[0] > 0.0]
-            if len(vals) < 10:
+            if len(vals) < 3:
                 continue
             k = max(1, len(vals) // 5)
 
@@ -183,6 +183,8 @@ def run_lockstep(profile_file: Path, law: str, handling: str, timeout_s: int, ou
                 try:
                     ct = p.cpu_times()
                     cpu += ct.user + ct.system
+                    if state["t_sim"] <= 0.0:
+                        continue            # start-up: the per-process figures start with the test
                     per_proc.setdefault(_name(p), []).append(p.memory_info().rss / 2 ** 20)
                     per_cpu.setdefault(_name(p), []).append(
                         (state["t_sim"], ct.user + ct.system))
