@@ -325,8 +325,9 @@ for n in cmds:
             else float("nan")
         line += (f" CPU {1e3 * (last[n][1] - first[n][1]) / dt:5.0f} ms/s (first half "
                  f"{1e3 * early:.0f}, second {1e3 * late:.0f}), RSS "
-                 f"{first[n][2]:.0f} -> {last[n][2]:.0f} MiB "
-                 f"({60 * (last[n][2] - first[n][2]) / dt:+.2f} MiB/min)")
+                 f"{first[n][2]:.1f} -> {last[n][2]:.1f} MiB "
+                 f"({60 * (last[n][2] - first[n][2]) / dt:+.2f} MiB/min; second half "
+                 f"{60 * (se[-1][2] - se[h][2]) / max(se[-1][0] - se[h][0], 1e-9):+.2f})")
     r = next((v for k, v in reports.items() if k == n or k.startswith(n)), None)
     if r and r.get("gc"):
         gcs = r["gc"]
