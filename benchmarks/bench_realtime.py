@@ -23,9 +23,16 @@ Remedies to A/B (csad_common.realtime; README "Real time"):
                         for qualisys/pose, state/estimate, guidance/target, control/tau,
                         thrusters/command (adds one best-effort subscriber per topic)
 
-Run (10 minutes, one command each):
-  python benchmarks/bench_realtime.py --seconds 600
-  python benchmarks/bench_realtime.py --seconds 600 --recorder
+Run (the README's real-time rows; quiet machine, one command each, the nodes' defaults:
+gc.freeze, the start barrier, the pose first, the newest target):
+  python benchmarks/bench_realtime.py --seconds 600 --priority 50
+  python benchmarks/bench_realtime.py --seconds 600 --priority 50 --recorder
+  python benchmarks/bench_realtime.py --seconds 300                 (the default scheduler)
+  python benchmarks/bench_realtime.py --seconds 180 --priority 50 --hops   (the hop table;
+      its 5 extra readers cost each publisher a write)
+The start barrier hides a newly matched reader's first delivery (about 330 ms late, once) from
+the graph; this script's own hop readers are not in the barrier: the first 5 s are printed
+apart.
 Short A/B under the same load: --seconds 60 --label A ... ; the last line is one ``RESULT``
 line per run (grep it).
 """
