@@ -271,8 +271,9 @@ def g(k, default=float("nan")):
 
 
 load = open("/proc/loadavg").read().split()[:3]
-opts = (f"loop {args.loop}, gc {args.gc or 'freeze (default)'}, priority {args.priority or '-'}, plant loop "
-        f"priority {args.plant_priority or '-'}, cpus {args.cpus or 'any'}"
+opts = (f"loop {args.loop}, gc {args.gc or 'freeze (default)'}, priority "
+        f"{args.priority or '-'}, plant loop priority {args.plant_priority or '-'}, cpus "
+        f"{args.cpus or 'any'}"
         f"{', switch interval ' + str(args.switch_interval) if args.switch_interval else ''}")
 print(f"\nreal-time mode, {g('t_s'):.0f} s, {'with' if args.recorder else 'without'} the "
       f"recorder, {'generalized force' if args.generalized else 'six thrusters + allocator'}; "
