@@ -175,3 +175,87 @@ def ros():
     rclpy.init()
     yield
     rclpy.try_shutdown()
+
+
+# ---------------------------------------------------------------- the per-test watchdog (#14)
+#: a test (setup, call and teardown) running longer than this many seconds is a hang: every
+#: thread's stack is printed and the process ends with WATCHDOG_EXIT, so that CI names the test
+#: and the place instead of running out of time. The longest test takes about 4 minutes; 0 or a
+#: negative value: off.
+WATCHDOG_ENV, WATCHDOG_DEFAULT_S, WATCHDOG_EXIT = "CSAD_TEST_WATCHDOG_S", 600.0, 70
+#: the C-level backstop fires this much later, should the Python timer never get the GIL
+WATCHDOG_BACKSTOP_S = 30.0
+_watchdog_fd = None             # a copy of the real stderr (pytest captures fd 2 during a test)
+
+
+def _watchdog_s() -> float:
+    raw = os.environ.get(WATCHDOG_ENV, "").strip()
+    try:
+        return float(raw) if raw else WATCHDOG_DEFAULT_S
+    except ValueError:
+        raise pytest.UsageError(f"{WATCHDOG_ENV}={raw!r}: expected seconds (a number)")
+
+
+def pytest_sessionstart(session):
+    """Keep the real stderr for the watchdog (capture is suspended between the hooks)."""
+    global _watchdog_fd
+    _watchdog_s()                       # a bad value refused before any test runs
+    if _watchdog_fd is None:
+        _watchdog_fd = os.dup(sys.__stderr__.fileno())
+
+
+def _kill_children():
+    """SIGKILL the processes this one started (their groups, for start_new_session ones): a
+    hung test leaves no bridge or node behind."""
+    import signal
+    me = os.getpid()
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as fh:
+                ppid = int(fh.read().rsplit(")", 1)[1].split()[1])
+            if ppid != me:
+                continue
+            pid = int(d)
+            if os.getpgid(pid) == pid:
+                os.killpg(pid, signal.SIGKILL)
+            else:
+                os.kill(pid, signal.SIGKILL)
+        except (OSError, ValueError, IndexError):
+            pass
+
+
+def _watchdog_fire(nodeid: str, limit_s: float):
+    import faulthandler
+    fd = _watchdog_fd if _watchdog_fd is not None else sys.__stderr__.fileno()
+    os.write(fd, (f"\n[watchdog] {nodeid} still running after {limit_s:g} s ({WATCHDOG_ENV}):"
+                  f" a hang; every thread's stack, then exit {WATCHDOG_EXIT}\n").encode())
+    faulthandler.dump_traceback(file=fd, all_threads=True)
+    _kill_children()
+    os.write(fd, f"[watchdog] {nodeid}: hung, process ended\n".encode())
+    os._exit(WATCHDOG_EXIT)
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_protocol(item, nextitem):
+    """Arm the watchdog for the test's setup, call and teardown: a Python timer prints the
+    test's name and every thread's stack and ends the process; faulthandler's own C thread
+    does the same WATCHDOG_BACKSTOP_S later if the timer never ran (a thread holding the GIL)."""
+    import faulthandler
+    import threading
+    limit_s = _watchdog_s()
+    if limit_s <= 0:
+        yield
+        return
+    timer = threading.Timer(limit_s, _watchdog_fire, args=(item.nodeid, limit_s))
+    timer.daemon = True
+    timer.name = "csad-test-watchdog"
+    fd = _watchdog_fd if _watchdog_fd is not None else sys.__stderr__.fileno()
+    timer.start()
+    faulthandler.dump_traceback_later(limit_s + WATCHDOG_BACKSTOP_S, exit=True, file=fd)
+    try:
+        yield
+    finally:
+        timer.cancel()
+        faulthandler.cancel_dump_traceback_later()
