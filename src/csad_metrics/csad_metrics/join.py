@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import tempfile
 from array import array
 from dataclasses import dataclass, field
@@ -293,9 +294,26 @@ class MetricsJoin:
         summary = self.summary()
         if extra:
             summary.update(extra)
-        (run_dir / "summary.json").write_text(json.dumps(summary, indent=2))
-        with open(run_dir / "metrics.csv", "w") as f:
+        # summary.json last, each file under its name only when whole (a temporary file, then
+        # os.replace): summary.json there means the run's files are complete (run_4corner.sh
+        # stops the graph when it appears)
+        def csv(f):
             f.write("t_s," + ",".join(self.target.labels()) + "\n")
             for r in self.rows:
                 f.write(",".join(repr(float(x)) for x in r) + "\n")
+        _write_whole(run_dir / "metrics.csv", csv)
+        _write_whole(run_dir / "summary.json", lambda f: f.write(json.dumps(summary, indent=2)))
         return summary
+
+
+def _write_whole(path: Path, fill):
+    """Write ``path`` through ``fill(file)`` into a temporary file beside it, then rename it to
+    ``path`` (os.replace): ``path`` is never seen half written; on an error nothing is left."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w") as f:
+            fill(f)
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
