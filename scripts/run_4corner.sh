@@ -21,6 +21,8 @@
 # plots (thrusters.png too with six thrusters); prints the metrics table.
 # Exit: 0 done, 1 a node died or no result in time, 2 bad arguments or a busy domain,
 # 3 test incomplete, 4 the bag does not reproduce the live metrics.
+{  # the whole script is one block, parsed before it runs: editing the file during a run
+   # does not change the run (bash otherwise reads a script as it goes)
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 HELP="$ROOT/scripts/run_helpers.py"
@@ -276,3 +278,5 @@ fi
 echo "run directory: $RUN"
 [ "$RC" = 0 ] || exit "$RC"
 python "$HELP" completed "$RUN"
+exit
+}
