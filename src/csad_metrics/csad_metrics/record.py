@@ -13,6 +13,15 @@ topic the log time never goes backwards. The MCAP publish time is the log time.
 ``/recorder/progress`` is the newest ``/clock`` recorded (the plant's back-pressure, csad_plant
 ``node.max_recorder_lag_s``).
 
+Waking (``--drain-ms``): in lockstep (``use_sim_time``) the recorder wakes every 20 ms of wall
+time and takes everything queued, in the order it arrived (a reader woken at every message spent
+24-30 % more CPU a step: benchmarks/bench_lockstep.py ``--shadow once`` against
+``drain20``). Its log times come from the stamps and ``/clock``, so what it writes is the same;
+its progress goes out at the same simulated times (each ``/clock`` taken still publishes it
+every PROGRESS_EVERY_NS), at most that much wall time later, far inside the plant's
+``node.max_recorder_lag_s``. ``--drain-ms 0``: at every message. In real time the log time is
+the receive time: it wakes at every message, always (a ``--drain-ms`` above 0 is refused).
+
 ``--live [--live-host H] [--live-port P] [--live-send-hz HZ]``: the recorder's process also
 serves the Foxglove app (csad_metrics.live.LiveBridge, the channels, Time, Parameters, Services
 and scene of ``ros2 run csad_metrics live``), fed by the recorder's own deliveries through a
@@ -25,6 +34,7 @@ at the end, never ends the recording. Prints ``recorder: ws://HOST:PORT (open in
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 import time
@@ -52,12 +62,31 @@ SKIP = RECORDER_SKIP
 #: On a recorded /clock, /recorder/progress is published when it advanced this much simulated
 #: time since the last publication (besides the 50 ms wall-clock timer).
 PROGRESS_EVERY_NS = 500_000_000
+#: On simulated time, the default wall-clock period of the recorder's wake-ups (ms; --drain-ms).
+DRAIN_MS_SIM = 20.0
+#: The largest --drain-ms (ms): its progress stays well inside the plant's recorder window.
+DRAIN_MS_MAX = 100.0
+
+
+class RefusedOption(ValueError):
+    """An option the recorder refuses (before anything is recorded), with the reason."""
 
 
 class Recorder(Node):
     def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
-                 stamp_window_s=DEFAULT_MAX_FUTURE_S, tap=None, **kwargs):
+                 stamp_window_s=DEFAULT_MAX_FUTURE_S, tap=None, drain_ms=None,
+                 default_drain_ms=DRAIN_MS_SIM, **kwargs):
         super().__init__("recorder", **kwargs)
+        self.sim = bool(self.get_parameter("use_sim_time").value)
+        if not self.sim and drain_ms:
+            self.destroy_node()
+            raise RefusedOption(
+                f"--drain-ms {drain_ms:g}: refused in real time (the log time is the receive "
+                "time: the recorder takes every message as it comes); use_sim_time:=true or "
+                "--drain-ms 0")
+        #: wall time between wake-ups (s; 0 = at every message): simulated time only (main)
+        self.drain_s = (default_drain_ms if drain_ms is None else drain_ms) / 1e3 \
+            if self.sim else 0.0
         # the live view's tap (live_core.Tap) or None; tap_into is its dict of the topics it
         # takes (the one membership test per message)
         self.tap = tap
@@ -71,7 +100,6 @@ class Recorder(Node):
         self.fatal: str | None = None        # the bag could not be written (disk full): stop
         # the time axis (logtime.LogClock): on simulated time the recorder's clock (the newest
         # /clock heard) and the stamps; in real time the receive time, as always
-        self.sim = bool(self.get_parameter("use_sim_time").value)
         self.log_clock = LogClock(s_to_ns(stamp_window_s))
         self.stamped: dict[str, bool] = {}          # topic -> its messages start with a stamp
         # progress for the lockstep plant: the newest /clock recorded, so that a plant can wait
@@ -90,7 +118,9 @@ class Recorder(Node):
         self.create_timer(discovery_period_s, self._discover, clock=steady)
         self.create_timer(0.05, self._progress, clock=steady)
         self.create_timer(0.25, self._flush, clock=steady)
-        self.get_logger().info(f"recording to {out_dir}")
+        wake = (f"waking every {self.drain_s * 1e3:g} ms" if self.drain_s else
+                "at every message")
+        self.get_logger().info(f"recording to {out_dir} ({wake})")
 
     def _qos_for(self, topic):
         infos = self.get_publishers_info_by_topic(topic)
@@ -201,6 +231,16 @@ class Recorder(Node):
                                f"{len(self.bag.topics)} topics")
 
 
+def drain(ex, node: Recorder, stop) -> None:
+    """Take everything queued, in the order it arrived (the executor's events: messages,
+    timers): until two turns in a row take no message, or a stop."""
+    misses = 0
+    while misses < 2 and not stop["flag"] and node.fatal is None:
+        seen = node.received
+        ex.spin_once(timeout_sec=0.0)
+        misses = misses + 1 if node.received == seen else 0
+
+
 def start_live(node: Recorder, tap, host: str, port: int, config):
     """The live view in the recorder's process, fed by ``tap``; its address printed. None
     (the recording goes on without it) when it cannot start."""
@@ -267,7 +307,24 @@ def main(argv=None):
     ap.add_argument("--live-send-hz", type=float, default=None,
                     help="rate the watched topics are sent to the app (Hz of wall time; "
                          "default: the live view's)")
+    ap.add_argument("--drain-ms", type=float, default=None,
+                    help="on simulated time (lockstep): wake every this many ms of wall time "
+                         f"and take everything queued (0 = at every message; 0..{DRAIN_MS_MAX:g}; "
+                         f"default {DRAIN_MS_SIM:g}, or the environment's "
+                         "CSAD_RECORDER_DRAIN_MS: a before/after in a whole run); in real time "
+                         "the log time is the receive time: at every message, always")
     args = ap.parse_args(user)
+    default_drain_ms = DRAIN_MS_SIM
+    if os.environ.get("CSAD_RECORDER_DRAIN_MS"):      # the default only (real time: ignored)
+        try:
+            default_drain_ms = float(os.environ["CSAD_RECORDER_DRAIN_MS"])
+        except ValueError:
+            default_drain_ms = -1.0
+        if not 0.0 <= default_drain_ms <= DRAIN_MS_MAX:
+            ap.error(f"CSAD_RECORDER_DRAIN_MS={os.environ['CSAD_RECORDER_DRAIN_MS']!r}: "
+                     f"expected 0..{DRAIN_MS_MAX:g} ms")
+    if args.drain_ms is not None and not 0.0 <= args.drain_ms <= DRAIN_MS_MAX:
+        ap.error(f"--drain-ms {args.drain_ms}: expected 0..{DRAIN_MS_MAX:g} ms")
     if not 0.0 <= args.stamp_window_s <= 60.0:
         ap.error(f"--stamp-window-s {args.stamp_window_s}: expected 0..60 s")
     live_config = None
@@ -305,7 +362,8 @@ def main(argv=None):
             from .live_core import Tap
             tap = Tap(live_config)
         node = Recorder(out, topics=args.topics, split_s=args.split_s or None,
-                        stamp_window_s=args.stamp_window_s, tap=tap)
+                        stamp_window_s=args.stamp_window_s, tap=tap, drain_ms=args.drain_ms,
+                        default_drain_ms=default_drain_ms)
         ex = make_executor()
         ex.add_node(node)
         if tap is not None:
@@ -313,7 +371,14 @@ def main(argv=None):
             if live is not None:
                 ex.add_node(live)
         while not stop["flag"] and rclpy.ok() and node.fatal is None:
-            ex.spin_once(timeout_sec=0.05)
+            if node.drain_s:
+                time.sleep(node.drain_s)
+                drain(ex, node, stop)
+            else:
+                ex.spin_once(timeout_sec=0.05)
+    except RefusedOption as exc:
+        print(f"[recorder] {exc}", file=sys.stderr)
+        return 2
     except BagError as exc:                   # e.g. no space for the bag at all
         print(f"[recorder] {exc}", file=sys.stderr)
         return 1
