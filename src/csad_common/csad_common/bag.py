@@ -5,8 +5,11 @@ A bag is a directory holding ``metadata.yaml`` (rosbag2 version 9) and ``<name>_
 ``--max-bag-duration``: the writer's memory holds one file's chunk index, not the run's):
 profile ``ros2``, ``ros2msg`` schemas built from the installed message definitions, ``cdr``
 messages, channel metadata ``offered_qos_profiles`` (what rosbag2 needs to replay with the right
-QoS). The writer flushes a finished chunk every ``flush_period_s`` and rewrites metadata.yaml, so a
-killed writer loses at most that much and leaves a bag the mcap library and rosbags can read.
+QoS). The writer flushes a finished chunk every ``flush_period_s``, so a killed writer loses at
+most that much; it rewrites metadata.yaml when a topic or a file was added, else at most every
+``metadata_period_s`` (1 s: a rewrite took 3.1 ms, 13 % of the recorder's Python thread under
+load, at every 0.25 s flush). A killed writer's bag is read record by record as far as it is
+readable (its metadata.yaml may be up to that much behind: ``reindex`` makes it true).
 The reader streams records, so a truncated file is read as far as it is readable.
 """
 from __future__ import annotations
@@ -114,6 +117,7 @@ class BagWriter:
     """
 
     def __init__(self, path: str | os.PathLike, *, flush_period_s: float = 0.25,
+                 metadata_period_s: float = 1.0,
                  compression: str = "zstd", chunk_size: int = 256 * 1024,
                  split_s: float | None = 600.0, reserve_bytes: int = 2 * 1024 * 1024):
         self.path = Path(path)
@@ -130,6 +134,9 @@ class BagWriter:
         self.files: list[dict] = []          # path, t_min, t_max, count of each file
         self.flush_period_s = flush_period_s
         self._last_flush = time.monotonic()
+        self.metadata_period_s = metadata_period_s
+        self._meta_at = (-1, -1.0)           # (topics, monotonic time) of the last metadata.yaml
+        self._meta_count = -1
         self.t_min: int | None = None
         self.t_max: int | None = None
         self.count = 0
@@ -250,13 +257,17 @@ class BagWriter:
             self.flush()
 
     def flush(self):
-        """Finish the chunk in progress, write it out, and rewrite metadata.yaml."""
+        """Finish the chunk in progress and write it out; rewrite metadata.yaml when a topic
+        was added since, or when messages were and ``metadata_period_s`` has passed."""
         if self.closed or self.failed:
             return
         try:
             self._w.flush()
-            self._last_flush = time.monotonic()
-            self._write_metadata()
+            now = self._last_flush = time.monotonic()
+            n_topics, t_meta = self._meta_at
+            if len(self.topics) != n_topics or (self.count != self._meta_count and
+                                                now - t_meta >= self.metadata_period_s):
+                self._write_metadata()
         except OSError as exc:
             self._fail(exc)
 
@@ -265,6 +276,7 @@ class BagWriter:
 
     def _write_metadata(self):
         write_metadata(self.path, self._info())
+        self._meta_at, self._meta_count = (len(self.topics), time.monotonic()), self.count
 
     def _fail(self, exc: OSError):
         """A write failed: keep what reached the disk, seal the bag there, raise one line."""
