@@ -66,6 +66,22 @@ def test_a_realtime_node_freezes_the_collector_unless_told_otherwise():
             gc.freeze()
 
 
+def test_the_freeze_collection_is_not_counted_as_the_runs(monkeypatch):
+    """A monitor installed before the policy (the real-time plant's, in its constructor) does
+    not count the full collection of gc.freeze: it is the start-up's, before the first sample,
+    not a pause of the run."""
+    mon = rt.GcMonitor().install()
+    monkeypatch.setattr(rt, "_MONITOR", mon)
+    try:
+        rt.apply(rt.RealtimePolicyConfig(gc="freeze"))
+        assert mon.count[2] == 0
+        gc.collect()                                   # a collection of the run: counted
+        assert mon.count[2] == 1
+    finally:
+        mon.remove()
+        gc.unfreeze()
+
+
 def test_env_values_are_checked_and_a_bad_one_is_refused_with_its_name():
     cfg, warns = rt.config_from_env({"CSAD_RT_GC": "freeze", "CSAD_RT_PRIORITY": "40",
                                      "CSAD_RT_CPUS": "0-1", "CSAD_RT_SWITCH_INTERVAL_S": "0.001"})

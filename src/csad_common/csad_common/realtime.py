@@ -163,6 +163,8 @@ class GcMonitor:
         self.worst: list = []             # (pause_ns, generation, monotonic_ns at its start)
         self._t0 = 0
         self.installed = False
+        self.paused = False               # the policy's own collection (gc.freeze) is not
+        #                                   the run's: apply() pauses the monitor around it
 
     def install(self) -> "GcMonitor":
         if not self.installed:
@@ -176,6 +178,8 @@ class GcMonitor:
             self.installed = False
 
     def _callback(self, phase, info):
+        if self.paused:
+            return
         if phase == "start":
             self._t0 = time.monotonic_ns()
             return
@@ -326,8 +330,14 @@ def apply(config: RealtimePolicyConfig, *, name: str = "", warnings=None) -> App
             done.append(f"gc threshold {config.gc_threshold}")
         if config.gc == "freeze":
             t0 = time.monotonic_ns()
-            gc.collect()
-            gc.freeze()
+            if _MONITOR is not None:          # installed already (the plant's, at start-up)
+                _MONITOR.paused = True
+            try:
+                gc.collect()
+                gc.freeze()
+            finally:
+                if _MONITOR is not None:
+                    _MONITOR.paused = False
             done.append(f"gc.freeze ({gc.get_freeze_count()} objects; the full collection "
                         f"before it took {(time.monotonic_ns() - t0) * 1e-6:.1f} ms)")
         if config.gc == "freeze" or config.gc_threshold or config.report_dir:
