@@ -185,6 +185,8 @@ def ros():
 WATCHDOG_ENV, WATCHDOG_DEFAULT_S, WATCHDOG_EXIT = "CSAD_TEST_WATCHDOG_S", 600.0, 70
 #: the C-level backstop fires this much later, should the Python timer never get the GIL
 WATCHDOG_BACKSTOP_S = 30.0
+#: the most the native stacks (gdb) may take
+WATCHDOG_GDB_S = 90.0
 _watchdog_fd = None             # a copy of the real stderr (pytest captures fd 2 during a test)
 
 
@@ -226,12 +228,41 @@ def _kill_children():
             pass
 
 
+def _native_stacks(fd: int):
+    """Every thread's kernel wait channel and, with gdb installed (CSAD_TEST_WATCHDOG_GDB=0:
+    not), its native stack: a hang on a futex shows whose mutex it is."""
+    import shutil
+    import subprocess
+    lines = []
+    for tid in sorted(os.listdir("/proc/self/task"), key=int):
+        try:
+            task = f"/proc/self/task/{tid}"
+            with open(f"{task}/comm") as c, open(f"{task}/wchan") as w:
+                lines.append(f"  {tid} {c.read().strip()}: {w.read().strip() or '-'}")
+        except OSError:
+            pass
+    os.write(fd, ("[watchdog] threads (tid name: wchan)\n" + "\n".join(lines) + "\n").encode())
+    gdb = shutil.which("gdb")
+    if gdb is None or os.environ.get("CSAD_TEST_WATCHDOG_GDB", "1") == "0":
+        return
+    os.write(fd, b"[watchdog] native stacks (gdb)\n")
+    try:
+        subprocess.run([gdb, "-p", str(os.getpid()), "-batch", "-nx", "-ex",
+                        "thread apply all bt 30"], stdout=fd, stderr=subprocess.DEVNULL,
+                       stdin=subprocess.DEVNULL, timeout=WATCHDOG_GDB_S)
+    except (OSError, subprocess.SubprocessError) as exc:
+        os.write(fd, f"[watchdog] gdb failed: {exc}\n".encode())
+
+
 def _watchdog_fire(nodeid: str, limit_s: float):
     import faulthandler
     fd = _watchdog_fd if _watchdog_fd is not None else sys.__stderr__.fileno()
+    # the backstop later than gdb's own limit: the native stacks are not cut short
+    faulthandler.dump_traceback_later(WATCHDOG_GDB_S + WATCHDOG_BACKSTOP_S, exit=True, file=fd)
     os.write(fd, (f"\n[watchdog] {nodeid} still running after {limit_s:g} s ({WATCHDOG_ENV}):"
                   f" a hang; every thread's stack, then exit {WATCHDOG_EXIT}\n").encode())
     faulthandler.dump_traceback(file=fd, all_threads=True)
+    _native_stacks(fd)
     _kill_children()
     os.write(fd, f"[watchdog] {nodeid}: hung, process ended\n".encode())
     os._exit(WATCHDOG_EXIT)

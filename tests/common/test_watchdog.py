@@ -3,6 +3,7 @@ its pytest process with a non-zero code, its name and every thread's stack print
 a thread holds the GIL), its child processes killed; tests that each finish in time pass.
 Each case is a pytest subprocess on a tiny test file with tests/conftest.py as a plugin."""
 import os
+import shutil
 import subprocess
 import sys
 import textwrap
@@ -50,6 +51,10 @@ def test_a_hung_test_is_named_its_stacks_printed_its_children_killed(tmp_path):
     assert 'test_tiny.py", line 14 in test_hangs' in out, out   # time.sleep(600)
     assert "in helper_waits_forever" in out, out
     assert "[watchdog] test_tiny.py::test_hangs: hung, process ended" in out, out
+    # the kernel's view of each thread, and the native stacks where gdb is installed
+    assert "[watchdog] threads (tid name: wchan)" in out, out
+    if shutil.which("gdb"):
+        assert "[watchdog] native stacks (gdb)" in out and "Thread 1 " in out, out
     pid = int(pidfile.read_text())
     try:
         os.kill(pid, 0)

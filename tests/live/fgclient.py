@@ -15,8 +15,10 @@ SUBPROTOCOL = "foxglove.sdk.v1"
 
 class FoxgloveClient:
     def __init__(self, port: int, host: str = "127.0.0.1"):
+        # close_timeout: a close with many unread frames (reading paused) or a dead bridge
+        # waits this long for the closing handshake (websockets' default: 10 s)
         self.ws = connect(f"ws://{host}:{port}", subprotocols=[SUBPROTOCOL],
-                          max_size=None, open_timeout=10).__enter__()
+                          max_size=None, open_timeout=10, close_timeout=3).__enter__()
         self.server_info = None
         self.channels = {}          # topic -> advertised channel (dict)
         self.services = {}          # name -> advertised service (dict)

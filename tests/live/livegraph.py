@@ -93,9 +93,19 @@ class SteppingGraph:
         self.thread.start()
         return self
 
-    def stop(self):
+    def stop(self, timeout_s: float = 30.0):
+        """Stop stepping and destroy the nodes; a stepping thread that does not end within
+        ``timeout_s`` is an error naming where it is (its nodes are then left alone: removing
+        them from an executor another thread still spins is a race of its own)."""
         self.stop_flag.set()
-        self.thread.join(timeout=30)
+        self.thread.join(timeout=timeout_s)
+        if self.thread.is_alive():
+            import sys
+            import traceback
+            frame = sys._current_frames().get(self.thread.ident)
+            where = "".join(traceback.format_stack(frame)) if frame is not None else "?"
+            raise AssertionError(f"the graph's stepping thread did not stop within "
+                                 f"{timeout_s:g} s; it is at:\n{where}")
         for n in self.nodes.values():
             self.ex.remove_node(n)
             n.destroy_node()
