@@ -1,11 +1,13 @@
 """Raw subscriptions and pre-serialized publications through DDS, and the nodes' refusal of
 messages that cannot be decoded (counted on /diagnostics like their other refusals)."""
+import math
+
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 
 from csad_common import diagnostics as dg
 from csad_common import fastsub
-from csad_common.msgs import ns_to_stamp, odom_msg, target_msg, wrench_msg
+from csad_common.msgs import ns_to_stamp, odom_msg, pose_msg, target_msg, wrench_msg
 
 pytestmark = pytest.mark.ros
 
@@ -13,6 +15,34 @@ NS = 1_000_000_000
 ZERO = (0.0, 0.0, 0.0)
 # a message that is not CDR of anything (too short), one in an encapsulation nobody reads
 JUNK = [b"\x00\x01\x00", b"\x00\x01\x00\x00" + bytes(5), b"\x00\x07\x00\x00" + bytes(3)]
+
+
+@pytest.mark.parametrize("eta", [(1.25, -3.5, 0.7), (0.0, 0.0, -math.pi + 1e-3),
+                                 (-1e3, 2e-9, 3.0)])
+def test_pose_and_odometry_bytes_are_rclpys(eta):
+    """The plant's pre-serialized pose and odometry are the messages msgs.pose_msg / odom_msg
+    make, field for field and bit for bit (so lockstep runs stay bit-identical; the bytes
+    differ from rclpy's only in padding)."""
+    def same(ours, msg):
+        data = bytes(ours)
+        assert len(data) == len(serialize_message(msg))
+        back = deserialize_message(data, type(msg))
+        assert back == msg
+        # bit for bit: the same bytes once both are written by rclpy (padding aside)
+        assert serialize_message(back) == serialize_message(msg)
+
+    stamp = ns_to_stamp(12_345_678_901)
+    same(fastsub.pose_cdr(eta, stamp.sec, stamp.nanosec), pose_msg(eta, stamp))
+    nu = (0.1, -0.02, 0.003)
+    same(fastsub.odom_cdr(eta, nu, stamp.sec, stamp.nanosec), odom_msg(eta, nu, stamp))
+    # a quaternion fault: the raw quaternion replaces the yaw's
+    q = (0.1, 0.2, 0.3, 0.9)
+    m = pose_msg(eta, stamp)
+    o = m.pose.orientation
+    o.x, o.y, o.z, o.w = q
+    same(fastsub.pose_cdr(eta, stamp.sec, stamp.nanosec, q), m)
+    # and it reads like the message
+    assert fastsub.pose_cdr(eta, stamp.sec, stamp.nanosec).pose.position.x == eta[0]
 
 
 def _diag_values(node, method):

@@ -1,45 +1,13 @@
-"""The plant's sample on the wire: the pre-serialized pose and odometries are the messages
-msgs.pose_msg / odom_msg make, field for field and bit for bit (so lockstep runs stay
-bit-identical; the bytes differ from rclpy's only in padding), and the order of a
+"""The plant's sample on the wire (its pre-serialized pose and odometries, csad_common.fastsub's
+pose_cdr / odom_cdr, are tested bit for bit in tests/common/test_fastsub.py): the order of a
 sample's messages: real time publishes the pose first (only a thruster status that starts or
 ends a failure goes before it), lockstep keeps truth, thrusters, status, faults, pose."""
-import math
-
 import pytest
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message, serialize_message
 
-from csad_common import fastsub
-from csad_common.msgs import ns_to_stamp, odom_msg, pose_msg
+from csad_common.msgs import ns_to_stamp
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.mark.parametrize("eta", [(1.25, -3.5, 0.7), (0.0, 0.0, -math.pi + 1e-3),
-                                 (-1e3, 2e-9, 3.0)])
-def test_pose_and_odometry_bytes_are_rclpys(eta):
-    from csad_plant.node import pose_cdr
-
-    def same(ours, msg):
-        data = bytes(ours)
-        assert len(data) == len(serialize_message(msg))
-        back = deserialize_message(data, type(msg))
-        assert back == msg
-        # bit for bit: the same bytes once both are written by rclpy (padding aside)
-        assert serialize_message(back) == serialize_message(msg)
-
-    stamp = ns_to_stamp(12_345_678_901)
-    same(pose_cdr(eta, stamp.sec, stamp.nanosec), pose_msg(eta, stamp))
-    nu = (0.1, -0.02, 0.003)
-    same(fastsub.odom_cdr(eta, nu, stamp.sec, stamp.nanosec), odom_msg(eta, nu, stamp))
-    # a quaternion fault: the raw quaternion replaces the yaw's
-    q = (0.1, 0.2, 0.3, 0.9)
-    m = pose_msg(eta, stamp)
-    o = m.pose.orientation
-    o.x, o.y, o.z, o.w = q
-    same(pose_cdr(eta, stamp.sec, stamp.nanosec, q), m)
-    # and it reads like the message
-    assert pose_cdr(eta, stamp.sec, stamp.nanosec).pose.position.x == eta[0]
 
 
 def _record(node):
@@ -58,7 +26,6 @@ def _record(node):
 
 def _sample_with_failure_start(node):
     """Advance until the sample where the scripted failure starts; its messages."""
-    from csad_common.msgs import ns_to_stamp
     for k in range(200):
         order = _record(node)
         node._publish_sample(ns_to_stamp(node.plant.k * node.ns))

@@ -15,9 +15,9 @@ is deserialized by rclpy and converted; a message neither can read raises
 Publishing: ``Publisher.publish`` in rclpy (Jazzy) takes ``bytes`` as well as a message and
 then writes them as they are (``publish_raw``: no message object is built or converted, and
 ``ROS_PYTHON_CHECK_FIELDS`` checks nothing then -- the encoders below check the shapes and
-refuse what cannot be encoded with ``ValueError``). The builders (``odom_cdr``, ``wrench_cdr``,
-``target_cdr``, ``multiarray_cdr``) mirror ``csad_common.msgs``' ``odom_msg``, ``wrench_msg``,
-``target_msg`` field for field and return a :class:`Serialized`: the CDR bytes, which also read
+refuse what cannot be encoded with ``ValueError``). The builders (``pose_cdr``, ``odom_cdr``,
+``wrench_cdr``, ``target_cdr``, ``multiarray_cdr``) mirror ``csad_common.msgs``' ``pose_msg``,
+``odom_msg``, ``wrench_msg``, ``target_msg`` field for field and return a :class:`Serialized`: the CDR bytes, which also read
 like the message (``m.header.stamp``, ``m.wrench.force.x``: the first such read deserializes the
 bytes once with rclpy), so code that inspects what a node publishes sees the message it sent.
 """
@@ -33,7 +33,7 @@ from .msgs import BODY, WORLD, leg_label
 
 _RAW = (bytes, bytearray, memoryview)
 __all__ = ["CdrError", "Serialized", "pose_stamped", "wrench_stamped", "odometry",
-           "trajectory", "joint_state", "odom_cdr", "wrench_cdr", "target_cdr",
+           "trajectory", "joint_state", "pose_cdr", "odom_cdr", "wrench_cdr", "target_cdr",
            "multiarray_cdr"]
 
 
@@ -185,6 +185,10 @@ class Serialized(bytes):
         return self.__dict__["_msg"]
 
 
+class PoseStampedCdr(Serialized):
+    msg_type = _T["pose"]
+
+
 class OdometryCdr(Serialized):
     msg_type = _T["odom"]
 
@@ -206,6 +210,14 @@ def _cov(variance):
     for i, j in ((0, 0), (1, 7), (2, 35)):
         c[j] = float(variance[i])
     return c
+
+
+def pose_cdr(eta_ned, sec: int, nanosec: int, quat=None) -> PoseStampedCdr:
+    """``msgs.pose_msg(eta_ned, stamp)`` as CDR bytes; ``quat`` (x, y, z, w), when given,
+    replaces the orientation (a quaternion fault's raw quaternion)."""
+    q = yaw_to_quat(float(eta_ned[2])) if quat is None else tuple(float(v) for v in quat)
+    return PoseStampedCdr(cdr.encode_pose_stamped(
+        sec, nanosec, WORLD, (float(eta_ned[0]), float(eta_ned[1]), 0.0), q))
 
 
 def odom_cdr(eta_ned, nu_body, sec: int, nanosec: int, pose_variance=(0.0, 0.0, 0.0),

@@ -43,11 +43,10 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
-from csad_common import cdr
 from csad_common import diagnostics as dg
 from csad_common import fastsub
 from csad_common import realtime as rt
-from csad_common.msgs import BODY, WORLD, finite, ns_to_stamp, stamp_to_ns, wrench_to_tau
+from csad_common.msgs import BODY, finite, ns_to_stamp, stamp_to_ns, wrench_to_tau
 from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED, REALTIME_INPUT
 from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
@@ -55,7 +54,6 @@ from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, li
 from csad_common.spin import run as run_node
 from csad_common.stamps import FUTURE, check_stamp, ns_to_s, s_to_ns
 
-from csad_model.frames import yaw_to_quat
 from csad_thrusters.dynamics import status_values as thruster_status_values
 from csad_thrusters.msgs import command_from_msg, state_msg
 
@@ -63,19 +61,7 @@ from . import lockstep as ls
 from .config import PlantConfig, PlantNodeConfig
 from .core import Plant
 
-__all__ = ["PlantNode", "PlantNodeConfig", "main", "pose_cdr"]
-
-
-class PoseStampedCdr(fastsub.Serialized):
-    msg_type = PoseStamped
-
-
-def pose_cdr(eta_ned, sec: int, nanosec: int, quat=None) -> PoseStampedCdr:
-    """``msgs.pose_msg(eta_ned, stamp)`` as CDR bytes; ``quat`` (x, y, z, w), when given,
-    replaces the orientation (a quaternion fault's raw quaternion)."""
-    q = yaw_to_quat(float(eta_ned[2])) if quat is None else tuple(float(v) for v in quat)
-    return PoseStampedCdr(cdr.encode_pose_stamped(
-        sec, nanosec, WORLD, (float(eta_ned[0]), float(eta_ned[1]), 0.0), q))
+__all__ = ["PlantNode", "PlantNodeConfig", "main"]
 
 
 class PlantNode(Node):
@@ -252,8 +238,8 @@ class PlantNode(Node):
         thrusters' status when a failure starts or ends (the allocator reconfigures before it
         answers this sample); the truth, the thrusters' state and the fault reports after.
         Lockstep keeps its order (truth, thrusters, status, faults, pose, measurement). The
-        pose and the odometries are pre-serialized (csad_common.cdr: the bytes rclpy would
-        send for msgs.pose_msg / odom_msg, tests/plant/test_plant_sample_order.py)."""
+        pose and the odometries are pre-serialized (csad_common.fastsub: the bytes rclpy would
+        send for msgs.pose_msg / odom_msg, tests/common/test_fastsub.py)."""
         p = self.plant
         meas, started = p.measure()
         sec, nsec = stamp.sec, stamp.nanosec
@@ -281,7 +267,7 @@ class PlantNode(Node):
         """qualisys/pose (a quaternion fault: the raw, bad quaternion) and sim/measurement."""
         if meas is None:
             return
-        self.pub_pose.publish(pose_cdr(meas.eta_ned, sec, nsec, meas.quat))
+        self.pub_pose.publish(fastsub.pose_cdr(meas.eta_ned, sec, nsec, meas.quat))
         if meas.nu_body is not None:
             self.pub_meas.publish(fastsub.odom_cdr(meas.eta_ned, meas.nu_body, sec, nsec))
 
