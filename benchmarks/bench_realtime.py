@@ -190,10 +190,10 @@ if args.hops:
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import MultiDOFJointTrajectory
+    from csad_common.cdr import clock as stamp_of     # the header's stamp (either byte order)
     from csad_common.realtime import RunStats
-    import struct
-    stamp_of = struct.Struct("<iI").unpack_from      # the header's stamp, after the CDR
-    clk = node.get_clock()                             # encapsulation (4 bytes)
+    from csad_model.timebase import join_ns, ns_to_s
+    clk = node.get_clock()
     hop_t0 = []                                        # the first stamp seen (ns)
     for topic, typ in (("qualisys/pose", PoseStamped), ("state/estimate", Odometry),
                        ("guidance/target", MultiDOFJointTrajectory),
@@ -202,14 +202,13 @@ if args.hops:
 
         def cb(data, st=st):
             now = clk.now().nanoseconds
-            sec, nsec = stamp_of(data, 4)
-            ns = sec * 1_000_000_000 + nsec
+            ns = join_ns(*stamp_of(data))
             if not hop_t0:
                 hop_t0.append(ns)
-            at = (ns - hop_t0[0]) * 1e-9                 # s since the run's first sample
-            st[0].add((now - ns) * 1e-9, at)
+            at = ns_to_s(ns - hop_t0[0])                 # s since the run's first sample
+            st[0].add(ns_to_s(now - ns), at)
             if at < 5.0:
-                st[1].add((now - ns) * 1e-9, at)
+                st[1].add(ns_to_s(now - ns), at)
         # raw: the stamp read from the bytes (no message built: this script's own delay)
         node.create_subscription(typ, "/csad/" + topic, cb, qos_profile_sensor_data,
                                  raw=True)

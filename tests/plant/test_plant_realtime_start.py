@@ -10,7 +10,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.parameter import Parameter
 
-from csad_common.msgs import wrench_msg
+from csad_common.msgs import stamp_to_ns, wrench_msg
 from csad_common.qos import REALTIME_INPUT
 from rosutil import executor_of
 
@@ -40,8 +40,7 @@ def test_the_real_time_plant_waits_for_the_answerer_before_its_first_sample(ros)
             time.sleep(0.05)
         assert plant.counts["samples"] >= 20 and plant.loop is not None
         assert poses, "no pose reached the reader"
-        first = poses[0].header.stamp
-        assert first.sec * 1_000_000_000 + first.nanosec > t_answerer
+        assert stamp_to_ns(poses[0].header.stamp) > t_answerer
         pub.publish(wrench_msg((1.0, 0.0, 0.0), poses[-1].header.stamp))
     finally:
         plant.stopped = True                   # run() returns; the loop publishes no more

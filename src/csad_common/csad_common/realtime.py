@@ -651,10 +651,10 @@ class RunStats:
 class WindowStats:
     """A timing over the recent values in constant time per report: the values of the window
     being filled and of the last full one (``n`` values each: between ``n`` and ``2 n`` in
-    all), as :class:`RunStats` histograms. ``summary_ms`` has the keys of
-    ``csad_common.stats.RollingStats`` (p50, p99, max, std, n: all values ever), for a fraction
-    of its cost: no sort of the window per report (RollingStats sorts 6000 values three times:
-    about 6 ms with the interpreter lock held, measured)."""
+    all), as :class:`RunStats` histograms. ``summary_ms`` gives p50, p99, max, std and n (all
+    values ever) with no sort of the window per report (the sorted window it replaced, the
+    former ``csad_common.stats.RollingStats`` removed in 8adb7cb, sorted 6000 values three
+    times per report: about 6 ms with the interpreter lock held, measured)."""
 
     def __init__(self, n: int = 6000, **kw):
         self.n_window = int(n)

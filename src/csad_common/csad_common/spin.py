@@ -97,7 +97,7 @@ def run(node_factory, argv=None, *, executor=None) -> int:
         node = node_factory()
         ex = executor or make_executor()
         ex.add_node(node)
-        realtime.apply_from_env(node)   # CSAD_RT_*: off unless asked
+        realtime.apply_from_env(node)   # CSAD_RT_*; real time: gc.freeze by default
         run_loop = getattr(node, "run", None)
         if callable(run_loop):
             code = run_loop(ex) or 0
