@@ -1,9 +1,12 @@
 """The controller's pairing of an estimate with a target: in lockstep the same stamp only (the
 twin's pairing); in real time the newest target at or before the estimate, at most
 node.max_target_age_s older (guidance off the critical path), else the estimate waits for its
-own target, counted. The callbacks are called directly with messages (deterministic)."""
+own target, counted. An estimate that is never answered (a newer one answered first, or
+pushed out of the full pending queue) and a target pushed out unused are counted and reported
+at WARN. The callbacks are called directly with messages (deterministic)."""
 import pytest
 
+from csad_common import diagnostics as dg
 from csad_common.msgs import ns_to_stamp, odom_msg, stamp_to_ns, target_msg
 
 pytestmark = pytest.mark.ros
@@ -81,7 +84,10 @@ def test_real_time_answers_an_estimate_with_the_previous_target(ros):
         node._diagnostics()
         node._diagnostics()
         assert "found no target within node.max_target_age_s" in diags[0].status[0].message
+        assert diags[0].status[0].level == dg.WARN
         assert "found no target" not in diags[1].status[0].message
+        assert diags[1].status[0].level == dg.OK
+        assert dg.values_of(diags[1].status[0])["target_waits"] == "1"
         # a target after the estimate is never used for it
         _target(node, t0 + 140 * MS)
         _estimate(node, t0 + 130 * MS)
@@ -115,3 +121,80 @@ def test_real_time_with_age_zero_and_lockstep_pair_the_same_stamp(ros):
             assert node.counts["target_waits"] == (0 if node.lockstep else 1)
         finally:
             node.destroy_node()
+
+
+def _report(node):
+    diags = []
+    node.pub_diag.publish = diags.append
+    node._diagnostics()
+    st = diags[0].status[0]
+    return st.level, st.message, dg.values_of(st)
+
+
+def test_real_time_counts_an_estimate_dropped_unanswered(ros):
+    node = _node(law="npnv", handling="none")
+    try:
+        sent = _capture(node)
+        t0 = node.get_clock().now().nanoseconds
+        _estimate(node, t0)
+        _target(node, t0)
+        assert sent == [t0]
+        level, _msg, values = _report(node)
+        assert level == dg.OK and values["estimates_dropped"] == "0"
+        # e1: no target within node.max_target_age_s (0.05 s), it waits ...
+        e1, e2 = t0 + 120 * MS, t0 + 130 * MS
+        _estimate(node, e1)
+        assert sent == [t0] and node.counts["target_waits"] == 1
+        # ... e2's own target comes before e2 (e1's never comes): e2 is answered, e1 never
+        _target(node, e2)
+        _estimate(node, e2)
+        assert sent == [t0, e2]
+        assert node.counts["estimates_dropped"] == 1 and e1 not in node.estimates
+        level, msg, values = _report(node)
+        assert level == dg.WARN
+        assert "dropped 1 estimate(s) unanswered" in msg and "answered first" in msg
+        assert values["estimates_dropped"] == "1"
+        # said once; the count stays in the values
+        level, msg, values = _report(node)
+        assert level == dg.OK and "dropped" not in msg
+        assert values["estimates_dropped"] == "1" and values["targets_dropped"] == "0"
+        # e1's target arriving late answers nothing (e1 is gone, older than the answered one)
+        _target(node, e1)
+        assert sent == [t0, e2]
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize("params", [{}, {"use_sim_time": True}])
+def test_the_full_pending_queues_count_what_they_drop(ros, params):
+    from rclpy.time import Time
+    node = _node(law="npnv", handling="none", **{"node.max_pending": 3}, **params)
+    try:
+        sent = _capture(node)
+        if node.lockstep:
+            clock = node.get_clock()
+            clock._set_ros_time_is_active(True)
+            clock.set_ros_time_override(Time(nanoseconds=10**9, clock_type=clock.clock_type))
+        t0 = node.get_clock().now().nanoseconds
+        # estimates with no target at all: the queue keeps 3, the 2 oldest are dropped
+        for k in range(5):
+            _estimate(node, t0 + 10 * k * MS)
+        assert sent == [] and node.counts["estimates_dropped"] == 2
+        level, msg, values = _report(node)
+        assert level == dg.WARN and "dropped 2 estimate(s) unanswered" in msg
+        assert "node.max_pending (3)" in msg and values["estimates_dropped"] == "2"
+        # the newest estimate's target: answered, the 2 waiting older ones dropped
+        _target(node, t0 + 40 * MS)
+        assert sent == [t0 + 40 * MS] and node.counts["estimates_dropped"] == 4
+        # targets with no estimate: 3 kept; in real time the one that answered stays in the
+        # queue and is not counted when pushed out, so 5 new ones drop 2 unused either way
+        for k in range(5, 10):
+            _target(node, t0 + 10 * k * MS)
+        assert node.counts["targets_dropped"] == 2
+        level, msg, values = _report(node)
+        assert level == dg.WARN and "dropped 2 estimate(s) unanswered and 2 target(s) unused" \
+            in msg
+        assert values["targets_dropped"] == "2"
+        assert _report(node)[0] == dg.OK
+    finally:
+        node.destroy_node()

@@ -8,7 +8,12 @@ critical path (:func:`pick_target`): an estimate is answered on arrival with the
 stamped at or before it and at most ``node.max_target_age_s`` older (its own, when it came
 first; else usually the previous sample's, ``answers_older_target``); with none that fresh it
 waits for its own target as in lockstep (``target_waits``, WARN in the report after it; the
-start, before the first target, is not counted). ``law`` and ``handling`` (and every gain) can
+start, before the first target, is not counted). An estimate that never gets its answer is
+counted ``estimates_dropped`` (WARN in the report after it, with the reason of the last one):
+a waiting estimate deleted when a newer one is answered first (its target came late or never,
+or a newer pair went first), or the oldest of more than ``node.max_pending`` waiting ones; a
+target pushed out of a full pending queue before any estimate used it is counted
+``targets_dropped`` (WARN likewise). ``law`` and ``handling`` (and every gain) can
 be changed while it runs through the standard parameter services; the switch is bumpless and an
 unknown name is refused with a reason (by the parameter's choices, the one place they are
 checked).
@@ -145,8 +150,11 @@ class ControllerNode(Node):
         self._node_counts = {"answers": 0, "refused_nonfinite": 0, "refused_old": 0,
                              "refused_future": 0, "attained_timeouts": 0,
                              "refused_undecodable": 0, "answers_older_target": 0,
-                             "target_waits": 0}
+                             "target_waits": 0, "estimates_dropped": 0, "targets_dropped": 0}
         self._target_waits_reported = 0
+        self._dropped_reported = (0, 0)           # estimates_dropped, targets_dropped
+        self.last_drop = ""
+        self.target_used_ns: int | None = None    # the target the last answer used
         self.target_age_max_s = 0.0               # real time: the oldest target answered with
         self._undecodable_reported = 0
         self.last_undecodable = ""
@@ -201,7 +209,7 @@ class ControllerNode(Node):
             self._node_counts["refused_old"] += 1
             return
         self.estimates[ns] = Estimate(eta, nu, estimate_state(var))
-        self._trim(self.estimates)
+        self._trim(self.estimates, "estimates")
         self._try(ns)
 
     def _on_target(self, msg):
@@ -223,7 +231,7 @@ class ControllerNode(Node):
             return
         self.targets[ns] = Target(eta, deta, ddeta)
         self.targets_seen = True
-        self._trim(self.targets)
+        self._trim(self.targets, "targets")
         if ns in self.estimates:
             self._try(ns)
 
@@ -252,9 +260,17 @@ class ControllerNode(Node):
             return True
         return False
 
-    def _trim(self, d):
-        while len(d) > self.node_params.config.max_pending:
-            d.popitem(last=False)
+    def _trim(self, d, what: str):
+        """Keep at most node.max_pending entries of ``d``; count each one dropped unused (an
+        estimate is never answered then; a target that answered one is not counted)."""
+        limit = self.node_params.config.max_pending
+        while len(d) > limit:
+            ns, _ = d.popitem(last=False)
+            if what == "targets" and ns == self.target_used_ns:
+                continue
+            self._node_counts[f"{what}_dropped"] += 1
+            self.last_drop = (f"{what[:-1]} stamped {stamps.ns_to_s(ns):.3f} s dropped "
+                              f"unused: more than node.max_pending ({limit}) waiting")
 
     # ------------------------------------------------------------------ the answer
     def _target_for(self, ns) -> int | None:
@@ -310,8 +326,15 @@ class ControllerNode(Node):
                 self._node_counts["answers_older_target"] += 1
                 self.target_age_max_s = max(self.target_age_max_s,
                                             stamps.ns_to_s(ns - tgt_ns))
-        for old in [k for k in self.estimates if k < ns]:
+        dropped = [k for k in self.estimates if k < ns]
+        for old in dropped:                       # never answered now: counted
             del self.estimates[old]
+        if dropped:
+            self._node_counts["estimates_dropped"] += len(dropped)
+            self.last_drop = (f"estimate stamped {stamps.ns_to_s(max(dropped)):.3f} s "
+                              f"dropped unanswered: the newer one of {stamps.ns_to_s(ns):.3f} s "
+                              "was answered first")
+        self.target_used_ns = tgt_ns
         for old in [k for k in self.targets if k < tgt_ns]:
             del self.targets[old]
         sec, nsec = split_ns(ns)
@@ -382,6 +405,13 @@ class ControllerNode(Node):
             notes.append(f"{waits} estimate(s) found no target within node.max_target_age_s "
                          f"({self.node_params.config.max_target_age_s:g} s): each waited for "
                          "its own")
+        dropped = (self._node_counts["estimates_dropped"], self._node_counts["targets_dropped"])
+        new_est, new_tgt = (a - b for a, b in zip(dropped, self._dropped_reported))
+        self._dropped_reported = dropped
+        what = ([f"{new_est} estimate(s) unanswered"] if new_est else []) + \
+            ([f"{new_tgt} target(s) unused"] if new_tgt else [])
+        if what:
+            notes.append(f"dropped {' and '.join(what)} (last: {self.last_drop})")
         d["target_age_max_ms"] = round(1e3 * self.target_age_max_s, 3)
         if notes and level == dg.OK:
             level = dg.WARN
