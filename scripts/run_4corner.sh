@@ -156,6 +156,9 @@ for n in "${NAMES[@]}"; do
     argv_of "$n"
     CHECK=$(ros2 run "${ARGS[0]}" "${ARGS[1]}" --help 2>&1 >/dev/null) \
       || die "--live: cannot start the live view (ros2 run ${ARGS[0]} ${ARGS[1]}): $(echo "$CHECK" | tail -1)"
+    # the view's own library (the recorder's --help does not import it)
+    CHECK=$(python -c "import foxglove" 2>&1) \
+      || die "--live: cannot start the live view (the Foxglove SDK, foxglove-sdk): $(echo "$CHECK" | tail -1)"
   fi
 done
 
@@ -215,6 +218,7 @@ for n in "${NAMES[@]}"; do
     ADDR=""
     while [ -z "$ADDR" ] && [ "$(date +%s)" -lt "$t_addr" ] && kill -0 "${PIDS[$n]}" 2>/dev/null; do
       ADDR=$(grep -m1 -o 'ws://[^ ]*' "$log" 2>/dev/null || true)
+      grep -q "live view: cannot start" "$log" 2>/dev/null && break   # said why; go on
       [ -n "$ADDR" ] || sleep 0.2
     done
     if [ -n "$ADDR" ]; then

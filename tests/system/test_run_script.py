@@ -261,3 +261,21 @@ def test_live_starts_the_view_and_prints_its_address(tmp_path):
     assert "agrees with the live summary" in r.stdout
     r = run_script("--live-port", "x")
     assert r.returncode == 2 and "--live-port 'x'" in r.stderr
+
+
+def test_a_live_view_that_cannot_start_is_said_and_the_run_goes_on(tmp_path):
+    """The port is taken: the recorder says why at once, records, and the run completes."""
+    import socket
+    pfile = short_profile(tmp_path / "short.yaml")
+    out = tmp_path / "run"
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        r = run_script("--profile", str(pfile), "--out", str(out), "--no-plots", "--live-port",
+                       str(port), timeout=600)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
+    assert "live view did not report an address" in r.stderr
+    log = (out / "logs" / "recorder.log").read_text()
+    assert "live view: cannot start" in log
+    assert "agrees with the live summary" in r.stdout
