@@ -30,6 +30,15 @@ after it is written, only for a topic an app watches (one dict membership test o
 never changes what is written; an exception on the live side is counted, logged and reported
 at the end, never ends the recording. Prints ``recorder: ws://HOST:PORT (open in Foxglove:
 ...)`` (a view that cannot start is reported; the recording goes on without it).
+
+Diagnostics: a ``csad/recorder`` status on /diagnostics once a second of wall time (stamped
+with the node's clock: simulated time in lockstep): messages recorded, topics recorded, the
+topics it cannot record, the bag's current file, the wake-up mode, and with ``--live`` the
+messages served, live errors and tap errors. OK when nothing is wrong; WARN for a topic it
+cannot record or any live/tap error (named in the message); ERROR for a fatal bag error
+(published once before the recorder stops). Its own status is not written to its bag (a
+message it published, byte for byte, is skipped and counted as ``own_status_skipped``): the
+bag's /diagnostics holds the graph's statuses only, as before.
 """
 from __future__ import annotations
 
@@ -45,13 +54,16 @@ import rclpy
 from rclpy.clock import Clock as Clock_, ClockType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.serialization import serialize_message
 from std_msgs.msg import String
 
+from csad_common import diagnostics as dg
 from csad_common.bag import BagError, BagWriter, qos_dict
 from csad_common.cli import split_ros_args
 from csad_common.msgtypes import message_class
 from csad_common.msgs import ns_to_stamp
-from csad_common.qos import LATCHED
+from csad_common.qos import DIAG, LATCHED
 from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
 from csad_common.spin import make_executor, watch_parent
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
@@ -66,6 +78,10 @@ PROGRESS_EVERY_NS = 500_000_000
 DRAIN_MS_SIM = 20.0
 #: The largest --drain-ms (ms): its progress stays well inside the plant's recorder window.
 DRAIN_MS_MAX = 100.0
+#: Wall time between two csad/recorder statuses on /diagnostics (s).
+DIAG_PERIOD_S = 1.0
+#: Its own statuses it remembers (to skip them when they come back on /diagnostics).
+OWN_STATUS_KEPT = 16
 
 
 class RefusedOption(ValueError):
@@ -75,7 +91,7 @@ class RefusedOption(ValueError):
 class Recorder(Node):
     def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
                  stamp_window_s=DEFAULT_MAX_FUTURE_S, tap=None, drain_ms=None,
-                 default_drain_ms=DRAIN_MS_SIM, **kwargs):
+                 default_drain_ms=DRAIN_MS_SIM, diag_period_s=DIAG_PERIOD_S, **kwargs):
         super().__init__("recorder", **kwargs)
         self.sim = bool(self.get_parameter("use_sim_time").value)
         if not self.sim and drain_ms:
@@ -118,6 +134,15 @@ class Recorder(Node):
         self.create_timer(discovery_period_s, self._discover, clock=steady)
         self.create_timer(0.05, self._progress, clock=steady)
         self.create_timer(0.25, self._flush, clock=steady)
+        # its status on /diagnostics; its own messages coming back are not written (bytes ->
+        # None, insertion ordered, at most OWN_STATUS_KEPT)
+        self.live = None                      # the LiveBridge served from this process (main)
+        self.own_status: dict[bytes, None] = {}
+        self.own_skipped = 0
+        self._fatal_reported = False
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+        if diag_period_s:
+            self.create_timer(diag_period_s, self.report, clock=steady)
         wake = (f"waking every {self.drain_s * 1e3:g} ms" if self.drain_s else
                 "at every message")
         self.get_logger().info(f"recording to {out_dir} ({wake})")
@@ -183,6 +208,10 @@ class Recorder(Node):
     def _on_msg(self, topic, data: bytes):
         if self.fatal:
             return
+        if topic == "/diagnostics" and data in self.own_status:
+            del self.own_status[data]         # its own status: not written (no loop, no count)
+            self.own_skipped += 1
+            return
         now = self.get_clock().now().nanoseconds
         lc = self.log_clock
         stamp = cdr_stamp_ns(data) if self.stamped.get(topic) else None
@@ -218,6 +247,50 @@ class Recorder(Node):
         if t is not None:
             self._progress_sent_ns = t
             self.pub_progress.publish(self._clock_cls(clock=ns_to_stamp(t)))
+
+    def status(self):
+        """The csad/recorder status: (level, message, values)."""
+        bag = self.bag
+        vals = {"messages_recorded": self.received, "topics_recorded": len(self.subs),
+                "topics_failed": len(self.failed), "failed_topics": sorted(self.failed),
+                "bag_files": len(bag.files),
+                "bag_file": bag.file_name if bag.files else "",
+                "drain_ms": self.drain_s * 1e3, "own_status_skipped": self.own_skipped}
+        problems = []
+        if self.failed:
+            problems.append(f"cannot record {len(self.failed)} topics: " + ", ".join(
+                f"{t} ({why:.80})" for t, why in sorted(self.failed.items())))
+        if self.tap is not None or self.live is not None:
+            c = self.live.counts if self.live is not None else {}
+            vals.update({"live_messages_served": c.get("messages", 0),
+                         "live_errors": c.get("errors", 0),
+                         "live_internal_errors": c.get("internal", 0),
+                         "tap_errors": self.tap_errors})
+            if c.get("errors", 0):
+                problems.append(f"live view: {c['errors']} errors")
+            if c.get("internal", 0):
+                problems.append(f"live view: {c['internal']} internal errors")
+            if self.tap_errors:
+                problems.append(f"live tap: {self.tap_errors} errors")
+        if self.fatal:
+            return dg.ERROR, f"stopped: {self.fatal}" + "".join(
+                "; " + p for p in problems), vals
+        text = f"recording {self.received} messages on {len(self.subs)} topics"
+        return (dg.WARN if problems else dg.OK), text + "".join("; " + p for p in problems), vals
+
+    def report(self):
+        """Publish the csad/recorder status (a fatal one once: the recorder then stops)."""
+        if self.fatal:
+            if self._fatal_reported:
+                return
+            self._fatal_reported = True
+        level, text, vals = self.status()
+        data = serialize_message(dg.array(self.get_clock().now().to_msg(),
+                                          dg.status("csad/recorder", level, text, vals)))
+        self.own_status[data] = None
+        while len(self.own_status) > OWN_STATUS_KEPT:
+            del self.own_status[next(iter(self.own_status))]
+        self.pub_diag.publish(data)
 
     def close(self):
         if self.fatal:
@@ -370,6 +443,7 @@ def main(argv=None):
             live = start_live(node, tap, args.live_host, args.live_port, live_config)
             if live is not None:
                 ex.add_node(live)
+                node.live = live
         while not stop["flag"] and rclpy.ok() and node.fatal is None:
             if node.drain_s:
                 time.sleep(node.drain_s)
@@ -403,6 +477,10 @@ def main(argv=None):
                       file=sys.stderr)
         if node is not None and node.fatal is not None:
             print(f"[recorder] {node.fatal}", file=sys.stderr)
+            try:
+                node.report()                 # the ERROR status, once, before it stops
+            except Exception as exc:  # noqa: BLE001 - the exit status still says it
+                print(f"[recorder] diagnostics: {exc}", file=sys.stderr)
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

@@ -1,0 +1,146 @@
+"""The recorder's csad/recorder status on /diagnostics (issues 14, 15): OK on a normal recording
+with its values; WARN naming a topic whose type cannot be loaded; ERROR once on a fatal bag
+error; its own status not written to its bag (the graph's /diagnostics still are, all)."""
+import pytest
+
+pytestmark = pytest.mark.ros
+
+
+def _run(tmp_path, monkeypatch, unloadable=None, fatal=None):
+    """An in-process recorder (real time, status every 0.2 s) and a fake node publishing
+    Odometry, a graph /diagnostics message and (``unloadable``) a topic whose type the recorder
+    cannot load. Returns (the csad/recorder statuses heard, the recorder, the bag's topics)."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import Twist
+    from nav_msgs.msg import Odometry
+    from rclpy.parameter import Parameter
+
+    from csad_common import diagnostics as dg
+    from csad_common.bag import BagReader
+    from csad_common.msgs import odom_msg
+    from csad_common.qos import DATA, DIAG
+    from csad_common.spin import make_executor
+    from csad_metrics import record
+    from rosutil import spin_until
+
+    if unloadable:
+        real = record.message_class
+
+        def message_class(type_name):
+            if type_name == "geometry_msgs/msg/Twist":
+                raise ImportError(f"no such type here: {type_name}")
+            return real(type_name)
+        monkeypatch.setattr(record, "message_class", message_class)
+    io = rclpy.create_node("fake_diag_source")
+    odom = io.create_publisher(Odometry, "/csad/state/truth", DATA)
+    diag = io.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+    odd = io.create_publisher(Twist, unloadable, DATA) if unloadable else None
+    heard = []
+    io.create_subscription(DiagnosticArray, "/diagnostics", lambda m: heard.extend(
+        s for s in m.status if s.name == "csad/recorder"), DIAG)
+    bag = tmp_path / "bag"
+    rec = record.Recorder(bag, diag_period_s=0.2,
+                          parameter_overrides=[Parameter("use_sim_time", value=False)])
+    ex = make_executor()
+    for n in (io, rec):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: {"/csad/state/truth", "/diagnostics"} <= set(rec.subs)
+                          and odom.get_subscription_count() >= 1
+                          and diag.get_subscription_count() >= 2
+                          and (not unloadable or unloadable in rec.failed), timeout_s=20.0)
+        for k in range(10):
+            odom.publish(odom_msg((0.1 * k, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                  io.get_clock().now().to_msg()))
+            if odd is not None:
+                odd.publish(Twist())
+            spin_until(ex, lambda: False, timeout_s=0.01)
+        d = DiagnosticArray()
+        d.header.stamp = io.get_clock().now().to_msg()
+        d.status = [dg.status("csad/other", dg.OK, "fine", {})]
+        diag.publish(d)
+        assert spin_until(ex, lambda: rec.received >= 11, timeout_s=20.0), rec.received
+        n0 = len(heard)
+        assert spin_until(ex, lambda: len(heard) >= n0 + 2 and rec.own_skipped >= 2,
+                          timeout_s=20.0), (len(heard), rec.own_skipped)
+        if fatal:
+            rec.fatal = fatal
+            n1 = len(heard)
+            rec.report()
+            rec.report()                      # once only
+            spin_until(ex, lambda: False, timeout_s=0.5)
+            assert len(heard) == n1 + 1
+        else:
+            rec.close()
+    finally:
+        for n in (rec, io):
+            ex.remove_node(n)
+            n.destroy_node()
+    topics = {}
+    if not fatal:
+        for m in BagReader(bag).messages():
+            topics[m.topic] = topics.get(m.topic, 0) + 1
+    return heard, rec, topics
+
+
+def test_a_normal_recording_reports_ok_with_its_values(ros, tmp_path, monkeypatch):
+    from csad_common import diagnostics as dg
+    heard, rec, topics = _run(tmp_path, monkeypatch)
+    last = heard[-1]
+    assert last.level == dg.OK, last.message
+    v = dg.values_of(last)
+    assert int(v["messages_recorded"]) >= 11
+    assert int(v["topics_recorded"]) >= 2 and v["topics_failed"] == "0"
+    assert v["failed_topics"] == "[]" and v["bag_file"].endswith(".mcap")
+    assert v["bag_files"] == "1" and float(v["drain_ms"]) == 0.0
+    assert "live_errors" not in v
+    # the bag: the graph's one /diagnostics message, none of the recorder's own statuses
+    assert topics["/diagnostics"] == 1 and topics["/csad/state/truth"] == 10
+    assert rec.own_skipped >= 2
+
+
+def test_a_topic_it_cannot_record_is_a_warning_naming_it(ros, tmp_path, monkeypatch):
+    from csad_common import diagnostics as dg
+    heard, rec, topics = _run(tmp_path, monkeypatch, unloadable="/csad/odd_type")
+    last = heard[-1]
+    assert last.level == dg.WARN
+    assert "/csad/odd_type" in last.message and "no such type here" in last.message
+    v = dg.values_of(last)
+    assert v["topics_failed"] == "1" and "/csad/odd_type" in v["failed_topics"]
+    assert "/csad/odd_type" not in topics and topics["/csad/state/truth"] == 10
+
+
+def test_a_fatal_bag_error_is_an_error_published_once(ros, tmp_path, monkeypatch):
+    from csad_common import diagnostics as dg
+    heard, rec, _ = _run(tmp_path, monkeypatch, fatal="no space left on device (test)")
+    assert heard[-1].level == dg.ERROR
+    assert "no space left on device (test)" in heard[-1].message
+    assert all(s.level == dg.OK for s in heard[:-1])
+
+
+def test_live_and_tap_errors_are_warnings(ros, tmp_path):
+    """The status alone (no graph): live-side counts go into the values and the message."""
+    from rclpy.parameter import Parameter
+
+    from csad_common import diagnostics as dg
+    from csad_metrics import live_core as core
+    from csad_metrics.record import Recorder
+
+    rec = Recorder(tmp_path / "bag", tap=core.Tap(core.LiveConfig(send_hz=50.0)),
+                   diag_period_s=None, parameter_overrides=[Parameter("use_sim_time",
+                                                                      value=False)])
+    try:
+        level, text, v = rec.status()
+        assert level == dg.OK and v["live_errors"] == 0 and v["tap_errors"] == 0
+
+        class Live:
+            counts = {"messages": 7, "errors": 2, "internal": 0}
+        rec.live = Live()
+        rec.tap_errors = 3
+        level, text, v = rec.status()
+        assert level == dg.WARN and "live view: 2 errors" in text and "live tap: 3" in text
+        assert v["live_messages_served"] == 7 and v["tap_errors"] == 3
+    finally:
+        rec.close()
+        rec.destroy_node()
