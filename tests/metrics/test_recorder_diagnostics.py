@@ -144,3 +144,68 @@ def test_live_and_tap_errors_are_warnings(ros, tmp_path):
     finally:
         rec.close()
         rec.destroy_node()
+
+
+def test_ros2_run_record_reports_once_a_second_on_simulated_time(ros, tmp_path):
+    """`ros2 run csad_metrics record` in lockstep: csad/recorder OK, stamped with the newest
+    /clock (simulated time), the wake-up mode in its values; none of it in its bag, while the
+    graph's /diagnostics message is."""
+    import signal
+    import subprocess
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from csad_common import diagnostics as dg
+    from csad_common.bag import BagReader
+    from csad_common.msgs import ns_to_stamp, stamp_to_ns
+    from csad_common.qos import CLOCK, DIAG
+    from csad_common.spin import make_executor
+    from rosutil import spin_until
+
+    io = rclpy.create_node("fake_plant_diag")
+    clock = io.create_publisher(Clock, "/clock", CLOCK)
+    diag = io.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
+    heard = []
+    io.create_subscription(DiagnosticArray, "/diagnostics", lambda m: heard.extend(
+        (stamp_to_ns(m.header.stamp), s) for s in m.status if s.name == "csad/recorder"), DIAG)
+    ex = make_executor()
+    ex.add_node(io)
+    bag = tmp_path / "run"
+    rec = subprocess.Popen(["ros2", "run", "csad_metrics", "record", "-o", str(bag),
+                            "--ros-args", "-p", "use_sim_time:=true"],
+                           stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                           start_new_session=True)
+    t_sim = 7_000_000_000
+    try:
+        assert spin_until(ex, lambda: clock.get_subscription_count() >= 2
+                          and diag.get_subscription_count() >= 2, timeout_s=60.0)
+        d = DiagnosticArray()
+        d.header.stamp = ns_to_stamp(t_sim)
+        d.status = [dg.status("csad/other", dg.OK, "fine", {})]
+        diag.publish(d)
+
+        def simulated():
+            clock.publish(Clock(clock=ns_to_stamp(t_sim)))     # the plant's clock stands still
+            return any(t == t_sim for t, _ in heard)
+        assert spin_until(ex, simulated, timeout_s=30.0), [t for t, _ in heard]
+    finally:
+        rec.send_signal(signal.SIGINT)
+        try:
+            _, err = rec.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            rec.kill()
+            _, err = rec.communicate()
+        ex.remove_node(io)
+        io.destroy_node()
+    assert rec.returncode == 0, err[-2000:]
+    t, last = heard[-1]
+    assert t == t_sim and last.level == dg.OK, last.message
+    v = dg.values_of(last)
+    assert float(v["drain_ms"]) == 20.0 and int(v["messages_recorded"]) >= 2
+    names = []
+    for m in BagReader(bag).messages(["/diagnostics"]):
+        from rclpy.serialization import deserialize_message
+        names += [s.name for s in deserialize_message(m.data, DiagnosticArray).status]
+    assert names == ["csad/other"]

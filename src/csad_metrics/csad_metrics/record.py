@@ -38,7 +38,11 @@ messages served, live errors and tap errors. OK when nothing is wrong; WARN for 
 cannot record or any live/tap error (named in the message); ERROR for a fatal bag error
 (published once before the recorder stops). Its own status is not written to its bag (a
 message it published, byte for byte, is skipped and counted as ``own_status_skipped``): the
-bag's /diagnostics holds the graph's statuses only, as before.
+bag's /diagnostics holds the graph's statuses only, as before. The status timer is main's
+(``DIAG_PERIOD_S``); a ``Recorder`` built in-process reports only when given ``diag_period_s``
+(in one process its publisher shares the /diagnostics payload buffers with the other
+publishers there, whose CDR padding bytes then differ: tests/live/test_live_tap.py compares
+bytes).
 """
 from __future__ import annotations
 
@@ -91,7 +95,7 @@ class RefusedOption(ValueError):
 class Recorder(Node):
     def __init__(self, out_dir: Path, topics=None, discovery_period_s=0.2, split_s=600.0,
                  stamp_window_s=DEFAULT_MAX_FUTURE_S, tap=None, drain_ms=None,
-                 default_drain_ms=DRAIN_MS_SIM, diag_period_s=DIAG_PERIOD_S, **kwargs):
+                 default_drain_ms=DRAIN_MS_SIM, diag_period_s=None, **kwargs):
         super().__init__("recorder", **kwargs)
         self.sim = bool(self.get_parameter("use_sim_time").value)
         if not self.sim and drain_ms:
@@ -436,7 +440,7 @@ def main(argv=None):
             tap = Tap(live_config)
         node = Recorder(out, topics=args.topics, split_s=args.split_s or None,
                         stamp_window_s=args.stamp_window_s, tap=tap, drain_ms=args.drain_ms,
-                        default_drain_ms=default_drain_ms)
+                        default_drain_ms=default_drain_ms, diag_period_s=DIAG_PERIOD_S)
         ex = make_executor()
         ex.add_node(node)
         if tap is not None:
@@ -479,6 +483,7 @@ def main(argv=None):
             print(f"[recorder] {node.fatal}", file=sys.stderr)
             try:
                 node.report()                 # the ERROR status, once, before it stops
+                time.sleep(0.2)               # let it go out before the node is destroyed
             except Exception as exc:  # noqa: BLE001 - the exit status still says it
                 print(f"[recorder] diagnostics: {exc}", file=sys.stderr)
         if node is not None:
