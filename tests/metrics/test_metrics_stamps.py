@@ -106,3 +106,27 @@ def test_metrics_node_refuses_a_future_stamp_and_reports_it(ros):
         ex.shutdown()
         node.destroy_node()
         io.destroy_node()
+
+
+@pytest.mark.ros
+def test_metrics_node_finishing_while_the_graph_stops_is_no_failure(ros):
+    """The launcher stops the graph once summary.json is there: a completion flag published
+    after the context's shutdown must not turn a complete run into a node failure."""
+    import rclpy
+
+    from csad_metrics.node import MetricsNode
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = MetricsNode(namespace="/csad", context=ctx)
+    try:
+        for k in range(5):
+            _feed(node.join, 5_000 * MS + k * 10 * MS, None)
+        rclpy.shutdown(context=ctx)               # SIGINT from the launcher
+        node._finish()                            # raised RCLError before
+        assert node.finished and node.summary is not None
+        assert node.summary["metrics"]["total"]["iae"] > 0.0
+    finally:
+        node.destroy_node()
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)

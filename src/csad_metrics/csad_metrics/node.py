@@ -113,9 +113,20 @@ class MetricsNode(Node):
         self.pub.publish(fastsub.multiarray_cdr(self.join.target.labels(),
                                                 self.join.target.vector(self.join.leg)))
 
+    def _while_up(self, publish, what: str):
+        """``publish()`` unless the context is shutting down: a launcher that saw summary.json
+        (written last) may already be stopping the graph, and a publish after the context's
+        shutdown raises; the run's files are complete either way, so that is no failure."""
+        try:
+            publish()
+        except Exception:  # noqa: BLE001 - re-raised unless the context is shutting down
+            if self.context.ok():
+                raise
+            self.get_logger().info(f"shut down before {what} could be published")
+
     def _finish(self):
         self.finished = True
-        self._publish()
+        self._while_up(self._publish, "the final metrics")
         run_dir = self.params.config.run_dir
         if run_dir:
             self.summary = self.join.write(run_dir)
@@ -132,7 +143,7 @@ class MetricsNode(Node):
                 f"per thruster: thrust IADC {d['thrust_iadc_n_total']:.2f} N, azimuth IADC "
                 f"{d['azimuth_iadc_rad_total']:.2f} rad, shaft energy "
                 f"{d['shaft_energy_j_total']:.2f} J")
-        self.pub_done.publish(Bool(data=True))
+        self._while_up(lambda: self.pub_done.publish(Bool(data=True)), "the completion flag")
 
     def _now(self) -> int:
         return self.get_clock().now().nanoseconds
