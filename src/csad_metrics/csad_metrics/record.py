@@ -212,7 +212,7 @@ class Recorder(Node):
     def _on_msg(self, topic, data: bytes):
         if self.fatal:
             return
-        if topic == "/diagnostics" and data in self.own_status:
+        if self.own_status and topic == "/diagnostics" and data in self.own_status:
             del self.own_status[data]         # its own status: not written (no loop, no count)
             self.own_skipped += 1
             return
