@@ -319,3 +319,63 @@ def test_a_burst_of_future_stamps_does_not_stop_the_estimates():
     assert answered_true[0] <= 21.02                 # back within two samples of the burst
     assert np.max(np.diff(answered_true)) <= 0.02    # and no gap afterwards
     assert est.counters.clock_jumps_back == 1
+
+
+def _numbers(counters):
+    d = counters.as_dict()
+    flat = {k: v for k, v in d.items() if isinstance(v, (int, float))}
+    flat.update({f"max_dnu_{i}": v for i, v in enumerate(d["max_dnu_per_sample"])})
+    return flat
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_counters_never_go_down_over_a_provisional_sample(kind):
+    """Issue 15 review: a sample far ahead taken provisionally counts nothing until the next
+    sample tells what it was (before: counted, then the undo took samples and
+    resumed_after_gap back down, after a /diagnostics could have shown them). Undone: only
+    refused_stamp_jump; a resume confirmed: resumed_after_gap then."""
+    est, pose = steady(kind)
+    ks = list(range(500)) + ["ahead"] + list(range(500, 700)) + list(range(900, 1000))
+    seen = _numbers(est.counters)
+    for k in ks:
+        if k == "ahead":
+            est.step(5.0 + 10.0, pose(500))
+            assert est.counters.resumed_after_gap == 0
+        else:
+            est.step(k * 0.01, pose(k))
+        now = _numbers(est.counters)
+        assert all(now[name] >= seen[name] for name in seen), k
+        seen = now
+        if k == 900:                             # the first sample after the 2 s drop-out
+            assert est.counters.resumed_after_gap == 0      # provisional: not yet known
+        if k == 901:
+            assert est.counters.resumed_after_gap == 1      # confirmed by the next
+    c = est.counters
+    assert c.refused_stamp_jump == 1 and c.refused() == 1 and c.silences == 1
+    assert c.samples == 800
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("between", ["duplicate", "nan", "old"])
+def test_a_sample_that_says_nothing_of_the_timeline_leaves_the_provisional_pending(kind,
+                                                                                    between):
+    """Issue 15 review: a future stamp followed by a duplicate of the last stamp, a NaN stamp
+    or an old one (none after the horizon before the future stamp): the future stamp stays
+    provisional (before: it stood, and the true samples after it were refused as old), the
+    next true sample undoes it. The true samples' estimates equal those of the same stream
+    without the future stamp."""
+    bad_t = {"duplicate": 4.99, "nan": float("nan"), "old": 4.5}[between]
+    est, pose = steady(kind)
+    ref, _ = steady(kind)
+    got, want = [], []
+    for k in range(800):
+        t = k * 0.01
+        got += _run(est, [(t, pose(k))])
+        want += _run(ref, [(t, pose(k))])
+        if k == 499:
+            _run(est, [(t + 10.0, pose(k)), (bad_t, pose(k))])
+            _run(ref, [(bad_t, pose(k))])
+    assert got == want
+    c = est.counters
+    assert c.refused_stamp_jump == 1 and c.refused_old_stamp <= 1 + ref.counters.refused_old_stamp
+    assert c.resumed_after_gap == 0 and c.clock_jumps_back == 0 and c.resets == 0

@@ -169,3 +169,53 @@ def test_the_first_pose_after_a_long_drop_out_is_estimated_on_simulated_time(ros
     assert spin_until(ex, lambda: any(values_of(d).get("resumed_after_gap") == "1"
                                        and "0 samples refused" in d.message
                                        for d in diags), WAIT_S)
+
+
+def _lockstep_run(future_at=None, ahead_ns=5_000_000_000, n=120):
+    """Simulated time, node.max_future_s 30 s: n poses at 100 Hz, each answered before the next;
+    with ``future_at`` one more pose, stamped ``ahead_ns`` ahead, after that sample. The
+    estimates (stamp, x, y, u, v, r) of the true samples and the node."""
+    est, drv, ex, got, diags = _setup([Parameter("use_sim_time", value=True),
+                                       Parameter("node.max_future_s", value=30.0)])
+    out = {}
+    drv.create_subscription(Odometry, "state/estimate", lambda m: out.setdefault(
+        stamp_to_ns(m.header.stamp), (m.pose.pose.position.x, m.pose.pose.position.y,
+                                      m.twist.twist.linear.x, m.twist.twist.linear.y,
+                                      m.twist.twist.angular.z)), DATA)
+    clock = drv.create_publisher(Clock, "/clock", CLOCK)
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0
+                      and clock.get_subscription_count() > 0, WAIT_S)
+    for k in range(n):
+        ns = (k + 1) * 10_000_000
+        clock.publish(Clock(clock=ns_to_stamp(ns)))
+        assert spin_until(ex, lambda: est.get_clock().now().nanoseconds >= ns, WAIT_S)
+        pub.publish(pose_msg((0.001 * k, 0.0, 0.2), ns_to_stamp(ns)))
+        assert spin_until(ex, lambda: ns in got, WAIT_S), f"pose {k} not answered"
+        if k == future_at:
+            pub.publish(pose_msg((0.001 * k, 0.0, 0.2), ns_to_stamp(ns + ahead_ns)))
+            assert spin_until(ex, lambda: ns + ahead_ns in got, WAIT_S)
+    true = {k: v for k, v in out.items() if k <= n * 10_000_000}
+    return true, est, diags, ex
+
+
+def test_a_single_future_stamp_taken_provisionally_does_not_reset_the_estimator(ros):
+    """Issue 15 review: node.max_future_s raised to 30 s, one pose 5 s ahead reaches the core,
+    which takes it provisionally and publishes it. The next true pose is not a clock jump back
+    for the node (before: its check against the provisional stamp fired first and reset the
+    estimator): no reset, the core undoes the future stamp (refused_stamp_jump 1), and the
+    estimates of the true poses equal a run without it. The counters never went down."""
+    ref, ref_est, _, ref_ex = _lockstep_run()
+    ref_counts = ref_est.core.counters.as_dict()
+    ref_ex.shutdown()
+    ref_est.destroy_node()
+    got, est, diags, ex = _lockstep_run(future_at=60)
+    c = est.core.counters
+    assert est.clock_jumps == 0 and c.resets == 0 and c.clock_jumps_back == 0
+    assert c.refused_stamp_jump == 1 and c.refused() == 1
+    assert c.resumed_after_gap == 0 and c.samples == ref_counts["samples"]
+    both = got.keys() & ref.keys()            # a best-effort sample lost by DDS is not compared
+    assert len(both) >= 110 and {k: got[k] for k in both} == {k: ref[k] for k in both}
+    assert spin_until(ex, lambda: any(values_of(d).get("refused_stamp_jump") == "1"
+                                       and values_of(d).get("clock_jumps") == "0"
+                                       for d in diags), WAIT_S)

@@ -62,11 +62,14 @@ lost            recovery (4.10)-(4.11)  dead reckoning        stays           re
 - a new sample after a gap longer than ``silence_s`` recovers as from dead reckoning;
 - a sample stamped more than ``max_stamp_jump_s`` after the last accepted one (a stream
   resuming after a long drop-out, or a single future stamp: only the next sample tells) is
-  taken provisionally (counted ``resumed_after_gap``): used, and answered, as after any
-  silence; when the next sample continues the old timeline (further than
-  ``max_stamp_jump_s`` behind it, after the last sample before it) it was a single future
-  stamp: the estimator goes back to its state before it, counts it ``refused_stamp_jump``
-  (a sample refused for its content there: its own counter only) and goes on;
+  taken provisionally: used, and answered, as after any silence; when the next sample
+  continues the old timeline (further than ``max_stamp_jump_s`` behind it, after the last
+  sample before it) it was a single future stamp: the estimator goes back to its state
+  before it, counts it ``refused_stamp_jump`` (a sample refused for its content there: its
+  own counter only) and goes on; else the resume is confirmed and counted
+  (``resumed_after_gap``, and what the sample counted: the counters never go down). A next
+  sample that says nothing of the timeline (its stamp non-finite or not after the horizon
+  before the provisional one) leaves it pending;
 - dead reckoning (frozen, dead_reckoning) longer than ``dead_reckoning_limit_s``: ``lost``;
 - ``learning`` is reported instead of ``normal`` and ``recovering`` while the capture rate is
   not known yet (auto, too few holds seen); the freeze test then assumes a slow (conservative)
@@ -277,6 +280,7 @@ class PoseEstimator(Estimator):
     # ---------------------------------------------------------------- state handling
     def reset(self):
         """Forget the run (a backward clock jump, or a new run)."""
+        self._confirm()                           # a provisional sample was taken: counted
         cfg, c = self.config, self.counters
         self.mode = INIT
         self.stamps = checks.StampGate(cfg, c)
@@ -295,7 +299,8 @@ class PoseEstimator(Estimator):
         self._t_out = None                        # ... and its time
         self._provisional = None                  # a sample far ahead taken provisionally:
         #                                           (state before it, horizon before it, its
-        #                                           stamp, refused for its content)
+        #                                           stamp, refused for its content, what it
+        #                                           counted: held aside until confirmed)
         self.learner.restart()
         self._init_state()
 
@@ -387,39 +392,81 @@ class PoseEstimator(Estimator):
         if t_s - self.t_last <= self.config.silence_s:
             return None
         self.stamps.t_seen = max(self.stamps.t_seen, t_s)   # the node's clock vouches for it
-        self._provisional = None                            # ... and for a stamp far ahead
+        self._confirm()                                     # ... and for a stamp far ahead
         self._silence()
         self._dead_reckon_to(t_s)
         return self._estimate(t_s)
 
     # ---------------------------------------------------------------- a stamp far ahead
     def _snapshot(self) -> dict:
-        """The whole state of the estimator (the configuration and the model shared)."""
-        keep = {id(self.config): self.config, id(self.model): self.model}
+        """The whole state of the estimator (the configuration, the model and the counters
+        shared: a counter never goes down, :meth:`_counted_aside`)."""
+        keep = {id(self.config): self.config, id(self.model): self.model,
+                id(self.counters): self.counters}
         return copy.deepcopy({k: v for k, v in self.__dict__.items() if k != "_provisional"},
                              keep)
+
+    def _counted_aside(self, before: Counters) -> dict:
+        """What the counters counted since ``before`` (a copy of them), taken back out of them:
+        a provisional sample counts only once confirmed (:meth:`_confirm`)."""
+        c, held = self.counters, {}
+        for name, was in before.__dict__.items():
+            now = getattr(c, name)
+            if now != was:
+                held[name] = (now - was) if isinstance(was, (int, float)) else now
+                setattr(c, name, copy.copy(was))
+        return held
+
+    def _confirm(self):
+        """The sample taken provisionally stands: what it counted is counted now (a stream
+        resumed after a drop-out: ``resumed_after_gap``)."""
+        if getattr(self, "_provisional", None) is None:
+            return
+        _, _, _, content, held = self._provisional
+        self._provisional = None
+        c = self.counters
+        for name, value in held.items():
+            was = getattr(c, name)
+            if isinstance(was, (int, float)):
+                setattr(c, name, was + value)
+            else:                                    # max_dnu_per_sample: a maximum
+                setattr(c, name, [max(a, b) for a, b in zip(was, value)])
+        if not content:
+            c.resumed_after_gap += 1
+
+    def pending_horizon_s(self) -> float | None:
+        """While a sample far ahead is provisional (:meth:`_settle`): the horizon of the
+        stream before it (s), the settled timeline a caller's own clock-jump check must use;
+        else None."""
+        return None if self._provisional is None else self._provisional[1]
 
     def _take_ahead(self, t_s, eta_ned) -> Estimate:
         """A new sample far ahead of the stream (:class:`checks.StampGate`): taken as after a
         silence, provisionally (:meth:`_settle`)."""
         before, horizon = self._snapshot(), self.stamps.horizon()
-        self.counters.resumed_after_gap += 1
+        counted = copy.deepcopy(self.counters)
         self.stamps.t_seen = t_s                     # vouched for now: the gate lets it pass
         est = self.step(t_s, eta_ned)
-        self._provisional = (before, horizon, t_s, False)
+        self._provisional = (before, horizon, t_s, False, self._counted_aside(counted))
         return est
 
     def _settle(self, t_s):
         """The sample after one taken provisionally: when it continues the old timeline (after
         the horizon before, further than max_stamp_jump_s behind the provisional stamp), that
         was a single future stamp: back to the state before it, counted ``refused_stamp_jump``
-        (or only its content counter); else it stands (a stream resumed after a drop-out)."""
-        before, horizon, t_ahead, content = self._provisional
-        self._provisional = None
-        if horizon < t_s < t_ahead - self.config.max_stamp_jump_s:
+        (or only its content counter); a sample that says nothing of the timeline (a
+        non-finite stamp, or one not after the horizon before: a duplicate, an old one) leaves
+        it pending; else it stands (a stream resumed after a drop-out, :meth:`_confirm`)."""
+        before, horizon, t_ahead, content, _ = self._provisional
+        if not math.isfinite(t_s) or t_s <= horizon:
+            return
+        if t_s < t_ahead - self.config.max_stamp_jump_s:
+            self._provisional = None
             self.__dict__.update(before)
             if not content:
                 self.counters.refused_stamp_jump += 1
+            return
+        self._confirm()
 
     # ---------------------------------------------------------------- the mode table's rules
     def _first(self, t_s, eta_ned) -> Estimate:
@@ -552,13 +599,14 @@ class PoseEstimator(Estimator):
         if self.stamps.far_ahead(t_s):
             # as a new sample far ahead: answered provisionally (:meth:`_settle`)
             provisional = (self._snapshot(), self.stamps.horizon(), t_s, True)
+            counted = copy.deepcopy(self.counters)
         self.stamps.t_seen = t_s
         if t_s - t_last > self.config.silence_s:
             self._silence()
         self._dead_reckon_to(t_s, count=MODE_TABLE[self.mode].reckoning)
         est = self._estimate(t_s, accepted=False, reason=reason)
         if provisional is not None:
-            self._provisional = provisional
+            self._provisional = provisional + (self._counted_aside(counted),)
         return est
 
     def _published_velocity(self, t_s, nu):

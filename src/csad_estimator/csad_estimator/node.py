@@ -191,6 +191,11 @@ class EstimatorNode(Node):
         ns = msg_ns(msg)
         t = ns_to_s(ns)
         last = self._last_pub_ns                  # the stamp of the last estimate published
+        pending = self.core.pending_horizon_s()
+        if last is not None and pending is not None:
+            # that estimate was of a sample far ahead taken provisionally: the settled timeline
+            # is the one before it (the core undoes the sample when this one continues it)
+            last = min(last, s_to_ns(pending))
         if last is not None and ns < last - s_to_ns(cfg.clock_jump_s):
             self.get_logger().warning(f"clock jumped back from {ns_to_s(last):.3f} s to {t:.3f} s: "
                                       "estimator reset")
