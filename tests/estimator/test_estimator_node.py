@@ -219,3 +219,25 @@ def test_a_single_future_stamp_taken_provisionally_does_not_reset_the_estimator(
     assert spin_until(ex, lambda: any(values_of(d).get("refused_stamp_jump") == "1"
                                        and values_of(d).get("clock_jumps") == "0"
                                        for d in diags), WAIT_S)
+
+
+def test_a_single_future_stamp_in_real_time_does_not_reset_the_estimator(ros):
+    """The reviewer's case in real time: node.max_future_s 30 s, node.max_age_s 3600 s, one pose
+    5 s ahead between true ones: no clock jump, no reset, refused_stamp_jump 1, and the true
+    poses after it are estimated."""
+    est, drv, ex, got, diags = _setup([Parameter("node.max_future_s", value=30.0),
+                                       Parameter("node.max_age_s", value=3600.0)])
+    pub = drv.create_publisher(PoseStamped, "qualisys/pose", DATA)
+    assert spin_until(ex, lambda: pub.get_subscription_count() > 0, WAIT_S)
+    _stream(ex, drv, pub, 50)
+    assert spin_until(ex, lambda: len(got) >= 40, WAIT_S)
+    future = drv.get_clock().now().nanoseconds + 5_000_000_000
+    pub.publish(pose_msg((0.05, 0.0, 0.2), ns_to_stamp(future)))
+    assert spin_until(ex, lambda: future in got, WAIT_S)
+    n = len(got)
+    _stream(ex, drv, pub, 50)
+    assert spin_until(ex, lambda: len(got) >= n + 40, WAIT_S)
+    c = est.core.counters
+    assert est.clock_jumps == 0 and c.resets == 0
+    assert c.refused_stamp_jump == 1 and c.resumed_after_gap == 0
+    assert max(got) == future and sorted(got[n:])[-1] < future - 4_000_000_000
