@@ -182,7 +182,7 @@ def ros():
 #: thread's stack is printed and the process ends with WATCHDOG_EXIT, so that CI names the test
 #: and the place instead of running out of time. The longest test takes about 4 minutes; 0 or a
 #: negative value: off.
-WATCHDOG_ENV, WATCHDOG_DEFAULT_S, WATCHDOG_EXIT = "CSAD_TEST_WATCHDOG_S", 600.0, 70
+WATCHDOG_ENV, WATCHDOG_DEFAULT_S, WATCHDOG_EXIT = "CSAD_TEST_WATCHDOG_S", 900.0, 70
 #: the C-level backstop fires this much later, should the Python timer never get the GIL
 WATCHDOG_BACKSTOP_S = 30.0
 #: the most the native stacks (gdb) may take

@@ -292,8 +292,8 @@ class Gateway:
         out = Future()
 
         def send():
-            cli.call_async(request).add_done_callback(
-                lambda f: out.set_result(f.result() if f.exception() is None else None))
+            cli.call_async(request).add_done_callback(self.guard(
+                lambda f: out.set_result(f.result() if f.exception() is None else None)))
         if cli.service_is_ready():
             send()
             return out
@@ -305,7 +305,7 @@ class Gateway:
                 timer.cancel()
                 self._spent_timers.append(timer)
                 send() if ready else out.set_result(None)
-        timer = self.node.create_timer(0.02, poll, clock=self.steady)
+        timer = self.node.create_timer(0.02, self.guard(poll), clock=self.steady)
         return out
 
     def _names(self, node):
