@@ -171,12 +171,19 @@ def test_the_first_pose_after_a_long_drop_out_is_estimated_on_simulated_time(ros
                                        for d in diags), WAIT_S)
 
 
-def _lockstep_run(future_at=None, ahead_ns=5_000_000_000, n=120):
+def _lockstep_run(future_at=None, ahead_ns=5_000_000_000, n=120, observer=False):
     """Simulated time, node.max_future_s 30 s: n poses at 100 Hz, each answered before the next;
     with ``future_at`` one more pose, stamped ``ahead_ns`` ahead, after that sample. The
-    estimates (stamp, x, y, u, v, r) of the true samples and the node."""
+    estimates (stamp, x, y, u, v, r) of the true samples and the node. ``observer``: kind
+    observer, whose next pose waits for the force answering the last estimate (lockstep); a
+    force answers every true estimate, none the far-ahead one (the controller refuses it)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from csad_common.msgs import wrench_msg
+    extra = [Parameter("kind", value="observer")] if observer else []
     est, drv, ex, got, diags = _setup([Parameter("use_sim_time", value=True),
-                                       Parameter("node.max_future_s", value=30.0)])
+                                       Parameter("node.max_future_s", value=30.0), *extra])
+    tau = drv.create_publisher(WrenchStamped, "control/tau", DATA)
     out = {}
     drv.create_subscription(Odometry, "state/estimate", lambda m: out.setdefault(
         stamp_to_ns(m.header.stamp), (m.pose.pose.position.x, m.pose.pose.position.y,
@@ -192,6 +199,8 @@ def _lockstep_run(future_at=None, ahead_ns=5_000_000_000, n=120):
         assert spin_until(ex, lambda: est.get_clock().now().nanoseconds >= ns, WAIT_S)
         pub.publish(pose_msg((0.001 * k, 0.0, 0.2), ns_to_stamp(ns)))
         assert spin_until(ex, lambda: ns in got, WAIT_S), f"pose {k} not answered"
+        if observer:
+            tau.publish(wrench_msg((0.1 + 0.001 * k, 0.0, 0.0), ns_to_stamp(ns)))
         if k == future_at:
             pub.publish(pose_msg((0.001 * k, 0.0, 0.2), ns_to_stamp(ns + ahead_ns)))
             assert spin_until(ex, lambda: ns + ahead_ns in got, WAIT_S)
@@ -219,6 +228,22 @@ def test_a_single_future_stamp_taken_provisionally_does_not_reset_the_estimator(
     assert spin_until(ex, lambda: any(values_of(d).get("refused_stamp_jump") == "1"
                                        and values_of(d).get("clock_jumps") == "0"
                                        for d in diags), WAIT_S)
+
+
+def test_an_observer_in_lockstep_does_not_wait_for_a_force_of_a_provisional_estimate(ros):
+    """Review: kind observer on simulated time gates each pose on the force answering the last
+    estimate; after a far-ahead pose taken provisionally it waited for a force of that estimate,
+    which never comes (in lockstep: a plant timeout, then a fallback force). It gates on the last
+    settled estimate: every true pose answered at once, the estimates those of a run without
+    the future pose."""
+    ref, ref_est, _, ref_ex = _lockstep_run(observer=True)
+    ref_ex.shutdown()
+    ref_est.destroy_node()
+    got, est, _diags, ex = _lockstep_run(future_at=60, observer=True)
+    c = est.core.counters
+    assert est.clock_jumps == 0 and c.resets == 0 and c.refused_stamp_jump == 1
+    both = got.keys() & ref.keys()
+    assert len(both) >= 110 and {k: got[k] for k in both} == {k: ref[k] for k in both}
 
 
 def test_a_single_future_stamp_in_real_time_does_not_reset_the_estimator(ros):

@@ -103,6 +103,9 @@ class EstimatorNode(Node):
         self._taus: OrderedDict = OrderedDict()      # stamp (ns) -> force, lockstep observer
         self._pending = None                           # a decoded pose (PoseStampedFields)
         self._last_pub_ns: int | None = None
+        #: the stamp of the last estimate of a settled sample (not a far-ahead one the core
+        #: holds provisionally: no force answers that one, the controller refuses it)
+        self._settled_pub_ns: int | None = None
         sim = self.sim
         period = min(self.params.config.silence_s / 2.0, 0.1)
         self.watchdog = None
@@ -142,12 +145,19 @@ class EstimatorNode(Node):
         self._taus[ns] = tau
         while len(self._taus) > 64:
             self._taus.popitem(last=False)
-        if self._pending is not None and ns >= (self._last_pub_ns or 0):
+        if self._pending is not None and ns >= (self._gate_ns() or 0):
             self._release()
+
+    def _gate_ns(self):
+        """The estimate whose force the next pose waits for: the last one published, or while
+        the core holds a far-ahead sample provisionally, the last settled one."""
+        if self.core.pending_horizon_s() is not None:
+            return self._settled_pub_ns
+        return self._last_pub_ns
 
     def _release(self):
         msg, self._pending = self._pending, None
-        tau = self._taus.get(self._last_pub_ns)
+        tau = self._taus.get(self._gate_ns())
         if tau is None and self._taus:
             older = [k for k in self._taus if k <= msg_ns(msg)]
             tau = self._taus[max(older)] if older else None
@@ -178,10 +188,11 @@ class EstimatorNode(Node):
         if self._tau_gated:
             if self._pending is not None:
                 self._release()
-            if self._last_pub_ns is not None and self._last_pub_ns not in self._taus:
+            gate = self._gate_ns()
+            if gate is not None and gate not in self._taus:
                 self._pending = msg                 # waits for the force of the last estimate
                 return
-            tau = self._taus.get(self._last_pub_ns)
+            tau = self._taus.get(gate)
             if tau is not None:
                 self.core.set_applied_force(tau)
         self._estimate_pose(msg)
@@ -211,6 +222,8 @@ class EstimatorNode(Node):
         if not est.answered:
             return
         self._last_pub_ns = ns
+        if self.core.pending_horizon_s() is None:
+            self._settled_pub_ns = ns
         self._publish(est, msg.sec, msg.nanosec)     # the input's stamp as it came
 
     def _publish(self, est, sec: int, nanosec: int):
