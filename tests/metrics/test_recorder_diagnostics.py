@@ -69,7 +69,8 @@ def _run(tmp_path, monkeypatch, unloadable=None, fatal=None):
             n1 = len(heard)
             rec.report()
             rec.report()                      # once only
-            spin_until(ex, lambda: False, timeout_s=0.5)
+            assert spin_until(ex, lambda: len(heard) >= n1 + 1, timeout_s=20.0)
+            spin_until(ex, lambda: False, timeout_s=0.5)    # a second one would follow it
             assert len(heard) == n1 + 1
         else:
             rec.close()
@@ -141,6 +142,34 @@ def test_live_and_tap_errors_are_warnings(ros, tmp_path):
         level, text, v = rec.status()
         assert level == dg.WARN and "live view: 2 errors" in text and "live tap: 3" in text
         assert v["live_messages_served"] == 7 and v["tap_errors"] == 3
+    finally:
+        rec.close()
+        rec.destroy_node()
+
+
+def test_a_live_view_that_cannot_start_is_a_warning(ros, tmp_path):
+    """--live asked, the port taken: the recording goes on, and the status says so (it said
+    OK before, with no live values at all)."""
+    import socket
+
+    from rclpy.parameter import Parameter
+
+    from csad_common import diagnostics as dg
+    from csad_metrics import live_core as core
+    from csad_metrics.record import Recorder, start_live
+
+    tap = core.Tap(core.LiveConfig(send_hz=50.0))
+    rec = Recorder(tmp_path / "bag", tap=tap, diag_period_s=None,
+                   parameter_overrides=[Parameter("use_sim_time", value=False)])
+    try:
+        with socket.socket() as held:
+            held.bind(("127.0.0.1", 0))
+            held.listen()
+            assert start_live(rec, tap, "127.0.0.1", held.getsockname()[1],
+                              core.LiveConfig()) is None
+        level, text, v = rec.status()
+        assert level == dg.WARN and "live view: cannot start" in text, text
+        assert v["live_started"] is False and rec.tap is None
     finally:
         rec.close()
         rec.destroy_node()

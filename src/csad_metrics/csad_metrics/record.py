@@ -2,8 +2,8 @@
 
 Subscribes each topic it discovers (whatever its type: raw CDR, the type found by introspection
 of the graph, no per-type code) and streams it into a rosbag2 bag with MCAP storage
-(csad_common.bag). Every 0.25 s it finishes a chunk and rewrites metadata.yaml, so SIGKILL loses
-at most that much; SIGINT and SIGTERM close the bag cleanly with its summary and index.
+(csad_common.bag). Every 0.25 s it finishes a chunk (metadata.yaml: on a new topic or file, else
+at most once a second), so SIGKILL loses at most that much; SIGINT and SIGTERM close the bag cleanly with its summary and index.
 Log time (csad_metrics.logtime, docs/LOCKSTEP.md "The bag's time axis"): in real time the
 receive time on the recorder's (wall) clock, as always. In lockstep (``use_sim_time``) the plant
 publishes ``/clock`` only every ``node.clock_period_s``; a message whose first field is a
@@ -78,6 +78,8 @@ SKIP = RECORDER_SKIP
 #: On a recorded /clock, /recorder/progress is published when it advanced this much simulated
 #: time since the last publication (besides the 50 ms wall-clock timer).
 PROGRESS_EVERY_NS = 500_000_000
+#: drain(): turns in a row without a message that end it (one turn is one executor event)
+DRAIN_MISSES = 8
 #: On simulated time, the default wall-clock period of the recorder's wake-ups (ms; --drain-ms).
 DRAIN_MS_SIM = 20.0
 #: The largest --drain-ms (ms): its progress stays well inside the plant's recorder window.
@@ -141,6 +143,7 @@ class Recorder(Node):
         # its status on /diagnostics; its own messages coming back are not written (bytes ->
         # None, insertion ordered, at most OWN_STATUS_KEPT)
         self.live = None                      # the LiveBridge served from this process (main)
+        self.live_failed: str | None = None   # --live asked, the view could not start: why
         self.own_status: dict[bytes, None] = {}
         self.own_skipped = 0
         self._fatal_reported = False
@@ -264,6 +267,9 @@ class Recorder(Node):
         if self.failed:
             problems.append(f"cannot record {len(self.failed)} topics: " + ", ".join(
                 f"{t} ({why:.80})" for t, why in sorted(self.failed.items())))
+        if self.live_failed is not None:
+            vals["live_started"] = False
+            problems.append(f"live view: cannot start: {self.live_failed:.200}")
         if self.tap is not None or self.live is not None:
             c = self.live.counts if self.live is not None else {}
             vals.update({"live_messages_served": c.get("messages", 0),
@@ -310,9 +316,11 @@ class Recorder(Node):
 
 def drain(ex, node: Recorder, stop) -> None:
     """Take everything queued, in the order it arrived (the executor's events: messages,
-    timers): until two turns in a row take no message, or a stop."""
+    timers): until DRAIN_MISSES turns in a row take no message, or a stop. One turn runs one
+    event, and timers, the time source's /clock and the live view's events take no message:
+    a few of them in a row must not end the drain while messages wait behind them."""
     misses = 0
-    while misses < 2 and not stop["flag"] and node.fatal is None:
+    while misses < DRAIN_MISSES and not stop["flag"] and node.fatal is None:
         seen = node.received
         ex.spin_once(timeout_sec=0.0)
         misses = misses + 1 if node.received == seen else 0
@@ -331,6 +339,7 @@ def start_live(node: Recorder, tap, host: str, port: int, config):
                           parameter_overrides=[Parameter("use_sim_time", value=False)])
     except Exception as exc:  # noqa: BLE001 - e.g. the port is taken: said, recording goes on
         print(f"[recorder] live view: cannot start: {exc}", file=sys.stderr, flush=True)
+        node.live_failed = " ".join(str(exc).split()) or type(exc).__name__
         node.tap = None
         node.tap_into = {}
         return None
