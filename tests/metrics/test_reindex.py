@@ -193,9 +193,7 @@ while time.monotonic() - t0 < seconds:
     k += 1
     if k % 10 == 0:
         print(k, time.monotonic(), flush=True)
-    due = t0 + k / hz
-    if due > time.monotonic():
-        time.sleep(due - time.monotonic())
+    time.sleep(max(0.0, t0 + k / hz - time.monotonic()))   # one clock read: never negative
 """
 
 
