@@ -220,6 +220,11 @@ class Recorder(Node):
             self.own_skipped += 1
             return
         now = self.get_clock().now().nanoseconds
+        if self.sim and now == 0 and self.last_clock_ns:
+            # the time source has no /clock yet (its reader matched later than the recording
+            # one: seen once, ~2 s of wall time, the first 9.9 s of a run logged at 0): the
+            # newest /clock recorded stands in; once the time source has one, it rules
+            now = self.last_clock_ns
         lc = self.log_clock
         stamp = cdr_stamp_ns(data) if self.stamped.get(topic) else None
         if self.sim:
