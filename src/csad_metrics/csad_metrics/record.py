@@ -143,6 +143,7 @@ class Recorder(Node):
         # its status on /diagnostics; its own messages coming back are not written (bytes ->
         # None, insertion ordered, at most OWN_STATUS_KEPT)
         self.live = None                      # the LiveBridge served from this process (main)
+        self._time_source_ticked = False      # its time source has given a /clock
         self.live_failed: str | None = None   # --live asked, the view could not start: why
         self.own_status: dict[bytes, None] = {}
         self.own_skipped = 0
@@ -220,11 +221,15 @@ class Recorder(Node):
             self.own_skipped += 1
             return
         now = self.get_clock().now().nanoseconds
-        if self.sim and now == 0 and self.last_clock_ns:
+        if self.sim and not self._time_source_ticked:
             # the time source has no /clock yet (its reader matched later than the recording
             # one: seen once, ~2 s of wall time, the first 9.9 s of a run logged at 0): the
-            # newest /clock recorded stands in; once the time source has one, it rules
-            now = self.last_clock_ns
+            # newest /clock recorded stands in; from its first one on (a reset's 0 included),
+            # the time source rules
+            if now:
+                self._time_source_ticked = True
+            elif self.last_clock_ns:
+                now = self.last_clock_ns
         lc = self.log_clock
         stamp = cdr_stamp_ns(data) if self.stamped.get(topic) else None
         if self.sim:
