@@ -131,14 +131,48 @@ class ReadyListener:
 # ---------------------------------------------------------------- the recorder's part
 #: Latched: what the recorder records, for the plant's start barrier.
 RECORDER_TOPICS = "/recorder/topics"
+#: Latched: how many publishers each of the recorder's readers has matched (its side of each
+#: link: a writer can match the reader seconds before the reader matches the writer, and the
+#: reader drops what comes before; under load a bag got the first 7 s of a run's estimates
+#: late, from the writer's history, though every writer had matched the recorder).
+RECORDER_MATCHED = "/recorder/matched"
 #: Topics the recorder never records (the graph's own bookkeeping and its own outputs).
-RECORDER_SKIP = ("/parameter_events", "/rosout", "/recorder/progress", RECORDER_TOPICS)
+RECORDER_SKIP = ("/parameter_events", "/rosout", "/recorder/progress", RECORDER_TOPICS,
+                 RECORDER_MATCHED)
 
 
 def format_recorder_topics(only, failed) -> str:
     """"*" (every topic) or the topics it records, then "!topic" for each it cannot record."""
     parts = ["*"] if only is None else sorted(only)
     return ",".join(parts + [f"!{t}" for t in sorted(failed)])
+
+
+def format_recorder_matched(counts) -> str:
+    """``topic=n`` for each topic the recorder subscribes: n publishers matched by its reader."""
+    return ",".join(f"{t}={int(n)}" for t, n in sorted(counts.items()))
+
+
+def parse_recorder_matched(data: str) -> dict[str, int]:
+    """topic -> publishers matched by the recorder's reader (a malformed entry is skipped: it
+    then counts as none matched, the barrier waits)."""
+    out = {}
+    for part in data.split(","):
+        topic, sep, n = part.rpartition("=")
+        if sep and topic and n.isdigit():
+            out[topic] = int(n)
+    return out
+
+
+def qos_compatible(writer, reader) -> bool:
+    """Whether a writer's QoS (rclpy ``QoSProfile``) can match a reader's: a reliable reader
+    takes no best-effort writer, a transient-local reader no volatile one."""
+    if reader.reliability == ReliabilityPolicy.RELIABLE and \
+            writer.reliability == ReliabilityPolicy.BEST_EFFORT:
+        return False
+    if reader.durability == DurabilityPolicy.TRANSIENT_LOCAL and \
+            writer.durability == DurabilityPolicy.VOLATILE:
+        return False
+    return True
 
 
 def parse_recorder_topics(data: str):

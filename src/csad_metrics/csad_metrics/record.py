@@ -68,7 +68,8 @@ from csad_common.cli import split_ros_args
 from csad_common.msgtypes import message_class
 from csad_common.msgs import ns_to_stamp
 from csad_common.qos import DIAG, LATCHED
-from csad_common.ready import RECORDER_SKIP, RECORDER_TOPICS, format_recorder_topics
+from csad_common.ready import (RECORDER_MATCHED, RECORDER_SKIP, RECORDER_TOPICS,
+                               format_recorder_matched, format_recorder_topics)
 from csad_common.spin import make_executor, watch_parent
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, s_to_ns
 
@@ -133,12 +134,17 @@ class Recorder(Node):
         self.pub_progress = self.create_publisher(Clock, "/recorder/progress", 10)
         # what it records, latched, for the plant's start barrier: "*" (every topic) or a list
         self.pub_topics = self.create_publisher(String, RECORDER_TOPICS, LATCHED)
+        # and, latched, how many publishers each of its readers has matched (its side of the
+        # links: the start barrier waits for it, csad_common.ready.RECORDER_MATCHED)
+        self.pub_matched = self.create_publisher(String, RECORDER_MATCHED, LATCHED)
+        self._matched: dict[str, int] | None = None
         self._announce_topics()
         self._discover()
         # wall-clock timers: in lockstep, simulated time stands still while the plant waits
         steady = Clock_(clock_type=ClockType.STEADY_TIME)
         self.create_timer(discovery_period_s, self._discover, clock=steady)
         self.create_timer(0.05, self._progress, clock=steady)
+        self.create_timer(0.05, self._announce_matched, clock=steady)
         self.create_timer(0.25, self._flush, clock=steady)
         # its status on /diagnostics; its own messages coming back are not written (bytes ->
         # None, insertion ordered, at most OWN_STATUS_KEPT)
@@ -207,6 +213,13 @@ class Recorder(Node):
             if self.tap is not None:
                 self._tap_call(self.tap.add_topic, topic,
                                qos.durability == DurabilityPolicy.TRANSIENT_LOCAL)
+
+    def _announce_matched(self):
+        """Publish the publishers matched by each reader, when that changed."""
+        counts = {t: sub.get_publisher_count() for t, sub in self.subs.items()}
+        if counts != self._matched:
+            self._matched = counts
+            self.pub_matched.publish(String(data=format_recorder_matched(counts)))
 
     def _announce_topics(self):
         """What it records: "*" or the topics, then "!topic" for each it cannot record."""

@@ -49,8 +49,9 @@ from csad_common import realtime as rt
 from csad_common.msgs import BODY, finite, ns_to_stamp, stamp_to_ns, wrench_to_tau
 from csad_common.params import ConfigParameters
 from csad_common.qos import CLOCK, DATA, DIAG, LATCHED, REALTIME_INPUT
-from csad_common.ready import (RECORDER_SKIP, RECORDER_TOPICS, ReadyListener, links_matched,
-                               parse_recorder_topics)
+from csad_common.ready import (RECORDER_MATCHED, RECORDER_SKIP, RECORDER_TOPICS, ReadyListener,
+                               links_matched, parse_recorder_matched, parse_recorder_topics,
+                               qos_compatible)
 from csad_common.spin import run as run_node
 from csad_common.stamps import FUTURE, check_stamp, ns_to_s, s_to_ns
 
@@ -102,6 +103,11 @@ class PlantNode(Node):
         self.recorder_failed: set[str] = set()
         self.sub_rec_topics = self.create_subscription(String, RECORDER_TOPICS,
                                                        self._on_recorder_topics, LATCHED)
+        # our recorder says how many publishers each of its readers has matched (None: not
+        # said, e.g. another recorder: then its subscriptions are all the plant can check)
+        self.recorder_matched: dict[str, int] | None = None
+        self.sub_rec_matched = self.create_subscription(String, RECORDER_MATCHED,
+                                                        self._on_recorder_matched, LATCHED)
         self.ready = ReadyListener(self)
         # realtime: sample published -> its force received; the interval between loop ticks
         # (the last 6000-12000 of each: csad_common.realtime.WindowStats, cheap to report)
@@ -209,8 +215,13 @@ class PlantNode(Node):
     def _on_recorder_topics(self, msg):
         self.recorder_topics, self.recorder_failed = parse_recorder_topics(msg.data)
 
+    def _on_recorder_matched(self, msg):
+        self.recorder_matched = parse_recorder_matched(msg.data)
+
     def _unrecorded(self):
-        """Topics with a publisher that the recorder records but has not subscribed yet."""
+        """Topics with a publisher that the recorder records but has not subscribed yet, or
+        (when it says what its readers matched, /recorder/matched) whose reader has not yet
+        matched every publisher the plant sees that it can match."""
         out = []
         for topic, _ in self.get_topic_names_and_types():
             if topic in RECORDER_SKIP:
@@ -221,9 +232,24 @@ class PlantNode(Node):
                 continue
             if self.count_publishers(topic) == 0:
                 continue
-            if "recorder" not in {i.node_name for i in self.get_subscriptions_info_by_topic(topic)}:
+            readers = [i for i in self.get_subscriptions_info_by_topic(topic)
+                       if i.node_name == "recorder"]
+            if not readers:
                 out.append(topic)
+                continue
+            if self.recorder_matched is not None:
+                # the recorder's node may have two readers on a topic (its time source's on
+                # /clock): the smaller count, never a wait for what one of them cannot match
+                writers = [w.qos_profile for w in self.get_publishers_info_by_topic(topic)]
+                need = min(sum(1 for w in writers if qos_compatible(w, r.qos_profile))
+                           for r in readers)
+                if self.recorder_matched.get(topic, 0) < need:
+                    out.append(topic)
         return out
+
+    def _recorder_on_graph(self) -> bool:
+        return self.count_publishers("/recorder/progress") > 0 and \
+            self.recorder_topics is not None
 
     def _on_reset(self, _req, resp):
         self._reset_requested = True
@@ -507,7 +533,10 @@ class PlantNode(Node):
             # records (it says which on /recorder/topics) before the first sample
             return not self._unrecorded()
         if state == ls.READY:
-            return not self.ready.missing(expected) and links_matched(self)
+            # the recorded topics again: a node that came up after the recorded state passed
+            # brings topics of its own
+            return not self.ready.missing(expected) and links_matched(self) and (
+                not self._recorder_on_graph() or not self._unrecorded())
         return False
 
     def wait_for_graph(self, ex):
@@ -528,7 +557,9 @@ class PlantNode(Node):
                 if barrier.outcome == "timed_out":
                     self.get_logger().warning(
                         f"starting after {cfg.startup_timeout_s:g} s without the whole graph: "
-                        f"not ready: {', '.join(sorted(self.ready.missing(expected))) or '-'}")
+                        f"not ready: {', '.join(sorted(self.ready.missing(expected))) or '-'}"
+                        + (f"; not recorded yet: {', '.join(self._unrecorded())}"
+                           if self._recorder_on_graph() and self._unrecorded() else ""))
                 else:
                     self.get_logger().info(
                         f"graph ready: {', '.join(sorted(self.ready.names)) or '-'}")
