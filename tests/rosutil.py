@@ -87,3 +87,11 @@ def two_hosts(prefix: str):
         yield Hosts(prefix, shore, vessel)
     finally:
         netns("down", prefix)
+
+
+def dead_pid() -> int:
+    """The PID of a process that has just exited (a writer killed before it cleaned up)."""
+    import subprocess
+    p = subprocess.Popen(["true"])
+    p.wait()
+    return p.pid

@@ -1,6 +1,6 @@
 """Item 10: disk full while recording. One clear line (no chained traceback), the bag closed
 and readable up to its last complete chunk by rosbags and mcap's make_reader, metadata.yaml
-true, no stale metadata.yaml.tmp. Injected ENOSPC at the write layer, and for real on a small
+true, no stale temporary metadata file. Injected ENOSPC at the write layer, and for real on a small
 tmpfs mounted for the test (root only)."""
 import errno
 import os
@@ -26,7 +26,7 @@ def _check_bag(bag, written):
     first ones written, in order. Returns how many there are."""
     from mcap.reader import make_reader
     from rosbags.highlevel import AnyReader
-    assert not (bag / "metadata.yaml.tmp").exists()
+    assert not list(bag.glob("*.tmp")) and not list(bag.glob(".*.tmp"))
     assert not (bag / RESERVE_NAME).exists()
     meta = _meta(bag)
     r = BagReader(bag)

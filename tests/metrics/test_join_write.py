@@ -8,7 +8,6 @@ import os
 
 import pytest
 
-from csad_metrics import join as join_mod
 from csad_metrics.join import MetricsJoin, RowSpool
 
 pytestmark = pytest.mark.core
@@ -44,7 +43,7 @@ def test_summary_json_appears_only_when_metrics_csv_is_complete(tmp_path, monkey
         seen.append(os.path.basename(dst))
         real_replace(src, dst)
 
-    monkeypatch.setattr(join_mod.os, "replace", watch)
+    monkeypatch.setattr(os, "replace", watch)          # csad_common.atomic renames with it
     _join().write(tmp_path)
     assert seen == ["metrics.csv", "summary.json"]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["metrics.csv", "summary.json"]

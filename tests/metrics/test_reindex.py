@@ -13,6 +13,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rosutil import dead_pid
+
 from csad_common.bag import BagError, BagReader, BagWriter, reindex
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -171,7 +173,8 @@ def test_sigkill_of_a_writer_under_load_then_reindex(tmp_path, split_s):
     assert n >= written
     xs = [m.data for m in BagReader(bag).messages()]
     assert len(xs) == n
-    assert not (bag / "metadata.yaml.tmp").exists() and not (bag / ".csad_disk_reserve").exists()
+    assert not list(bag.glob("*.tmp")) and not list(bag.glob(".*.tmp"))
+    assert not (bag / ".csad_disk_reserve").exists()
 
 
 _PUBLISHER = """
@@ -271,7 +274,9 @@ def test_evaluate_and_plot_read_a_crashed_bag_then_reindex(tmp_path, capsys):
     f = bag / "run_0.mcap"
     data = f.read_bytes()
     f.write_bytes(data[: int(len(data) * 0.6)])
-    (bag / "metadata.yaml.tmp").write_text("")         # a writer killed mid-rename
+    (bag / "metadata.yaml.tmp").write_text("")         # a writer killed mid-rename (old name)
+    dead = dead_pid()
+    (bag / f".metadata.yaml.{dead}.tmp").write_text("")       # ... and the present name
     capsys.readouterr()
     assert evaluate.main([str(bag)]) == 0
     out, err = capsys.readouterr()
@@ -284,6 +289,7 @@ def test_evaluate_and_plot_read_a_crashed_bag_then_reindex(tmp_path, capsys):
     assert (tmp_path / "plots" / "metrics.png").is_file()
     reindex(bag)
     assert not (bag / "metadata.yaml.tmp").exists()
+    assert not (bag / f".metadata.yaml.{dead}.tmp").exists()
     assert evaluate.main([str(bag)]) == 0
     out, err = capsys.readouterr()
     assert err == "" and out.splitlines()[0] == crashed_line

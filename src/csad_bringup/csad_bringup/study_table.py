@@ -12,6 +12,7 @@ import json
 import os
 from pathlib import Path
 
+from csad_common.atomic import write_whole
 from csad_model.config import ConfigError
 
 FIXED_HEAD = ("key", "case", "seed")
@@ -144,12 +145,8 @@ class ResultTable:
         for k, row in self.done.items():
             if k not in keys:
                 lines.append(self._line([row[c] for c in self.cols]))
-        tmp = self.path.with_suffix(".tmp")
-        with open(tmp, "w", encoding="utf-8", newline="") as f:
-            f.write("".join(lines))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
+        write_whole(self.path, lambda f: f.write("".join(lines)), sync=True, encoding="utf-8",
+                    newline="")
         for k in keys:
             del self.done[k]
         return len(keys)

@@ -34,6 +34,7 @@ from mcap.writer import CompressionType, Writer
 
 from csad_model.timebase import ns_to_s, s_to_ns
 
+from .atomic import remove_stale_temps, temp_path, write_whole
 from .msgdefs import definition, type_hash
 
 
@@ -287,7 +288,7 @@ class BagWriter:
             except OSError:
                 pass
         self._free_reserve()
-        _remove(self.path / "metadata.yaml.tmp")
+        _remove(temp_path(self.path / "metadata.yaml"))
         self.closed = True
         try:
             rep = reindex(self.path)
@@ -368,19 +369,17 @@ _DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)     # libyaml: some 10x 
 
 
 def write_metadata(bag: Path, info: dict, *, sync: bool = False):
-    """Write metadata.yaml atomically (a temporary file renamed over it; removed on failure)."""
-    tmp = bag / "metadata.yaml.tmp"
-    try:
-        with open(tmp, "w") as f:
-            f.write(yaml.dump({"rosbag2_bagfile_information": info}, Dumper=_DUMPER,
-                              sort_keys=False))
-            f.flush()
-            if sync:
-                os.fsync(f.fileno())
-        os.replace(tmp, bag / "metadata.yaml")
-    except BaseException:
-        _remove(tmp)
-        raise
+    """Write metadata.yaml atomically (csad_common.atomic: a temporary file renamed over it;
+    removed on failure)."""
+    text = yaml.dump({"rosbag2_bagfile_information": info}, Dumper=_DUMPER, sort_keys=False)
+    write_whole(Path(bag) / "metadata.yaml", lambda f: f.write(text), sync=sync)
+
+
+def _remove_metadata_temps(bag: Path):
+    """The temporary metadata files of writers that no longer exist (and the name used before
+    csad_common.atomic: ``metadata.yaml.tmp``)."""
+    remove_stale_temps(Path(bag) / "metadata.yaml")
+    _remove(Path(bag) / "metadata.yaml.tmp")
 
 
 # ---------------------------------------------------------------- repair of a crashed bag
@@ -748,7 +747,7 @@ def reindex(path: str | os.PathLike) -> ReindexReport:
             s.sealed = True
     if not _agrees(old, info):           # a metadata.yaml that is right is left as it is
         write_metadata(bag, info, sync=True)
-    _remove(bag / "metadata.yaml.tmp")
+    _remove_metadata_temps(bag)
     _remove(bag / RESERVE_NAME)
     return rep
 

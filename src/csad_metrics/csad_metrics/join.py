@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import tempfile
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from csad_common.atomic import write_whole
 from csad_common.stamps import DEFAULT_MAX_FUTURE_S, FUTURE, check_stamp, s_to_ns
 from csad_model.timebase import ns_to_s
 from csad_thrusters.config import N_THRUSTERS, PropellerConfig
@@ -294,26 +294,13 @@ class MetricsJoin:
         summary = self.summary()
         if extra:
             summary.update(extra)
-        # summary.json last, each file under its name only when whole (a temporary file, then
-        # os.replace): summary.json there means the run's files are complete (run_4corner.sh
-        # stops the graph when it appears)
+        # summary.json last, each file under its name only when whole (csad_common.atomic: a
+        # temporary file, then os.replace): summary.json there means the run's files are
+        # complete (run_4corner.sh stops the graph when it appears)
         def csv(f):
             f.write("t_s," + ",".join(self.target.labels()) + "\n")
             for r in self.rows:
                 f.write(",".join(repr(float(x)) for x in r) + "\n")
-        _write_whole(run_dir / "metrics.csv", csv)
-        _write_whole(run_dir / "summary.json", lambda f: f.write(json.dumps(summary, indent=2)))
+        write_whole(run_dir / "metrics.csv", csv)
+        write_whole(run_dir / "summary.json", lambda f: f.write(json.dumps(summary, indent=2)))
         return summary
-
-
-def _write_whole(path: Path, fill):
-    """Write ``path`` through ``fill(file)`` into a temporary file beside it, then rename it to
-    ``path`` (os.replace): ``path`` is never seen half written; on an error nothing is left."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "w") as f:
-            fill(f)
-        os.replace(tmp, path)
-    except BaseException:
-        tmp.unlink(missing_ok=True)
-        raise
