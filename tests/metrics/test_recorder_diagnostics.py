@@ -238,3 +238,34 @@ def test_ros2_run_record_reports_once_a_second_on_simulated_time(ros, tmp_path):
         from rclpy.serialization import deserialize_message
         names += [s.name for s in deserialize_message(m.data, DiagnosticArray).status]
     assert names == ["csad/other"]
+
+
+def test_two_identical_statuses_while_the_clock_stands_still_are_both_skipped(ros, tmp_path):
+    """Simulated time standing still (before the first sample) and nothing recorded between
+    two statuses: the same bytes twice; both come back and neither is written to the bag."""
+    from rclpy.parameter import Parameter
+
+    from csad_common.bag import BagReader
+    from csad_common.spin import make_executor
+    from csad_metrics import record
+    from rosutil import spin_until
+    bag = tmp_path / "bag"
+    rec = record.Recorder(bag, topics=["/diagnostics"],
+                          parameter_overrides=[Parameter("use_sim_time", value=True)])
+    ex = make_executor()
+    ex.add_node(rec)
+    try:
+        assert spin_until(ex, lambda: "/diagnostics" in rec.subs and
+                          rec.pub_diag.get_subscription_count() >= 1 and
+                          rec.subs["/diagnostics"].get_publisher_count() >= 1, timeout_s=20.0)
+        rec.report()
+        rec.report()
+        assert list(rec.own_status.values()) == [2]        # the same bytes, twice
+        assert spin_until(ex, lambda: rec.own_skipped == 2, timeout_s=20.0), rec.own_skipped
+        spin_until(ex, lambda: False, timeout_s=0.3)
+        assert rec.own_skipped == 2 and rec.received == 0 and not rec.own_status
+        rec.close()
+    finally:
+        ex.remove_node(rec)
+        rec.destroy_node()
+    assert [m.topic for m in BagReader(bag).messages()] == []

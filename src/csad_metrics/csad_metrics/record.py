@@ -147,11 +147,13 @@ class Recorder(Node):
         self.create_timer(0.05, self._announce_matched, clock=steady)
         self.create_timer(0.25, self._flush, clock=steady)
         # its status on /diagnostics; its own messages coming back are not written (bytes ->
-        # None, insertion ordered, at most OWN_STATUS_KEPT)
+        # how many of those bytes are still to come back: two identical statuses (the simulated
+        # clock standing still, e.g. before the first sample) are both skipped; insertion
+        # ordered, at most OWN_STATUS_KEPT distinct ones)
         self.live = None                      # the LiveBridge served from this process (main)
         self._time_source_ticked = False      # its time source has given a /clock
         self.live_failed: str | None = None   # --live asked, the view could not start: why
-        self.own_status: dict[bytes, None] = {}
+        self.own_status: dict[bytes, int] = {}
         self.own_skipped = 0
         self._fatal_reported = False
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", DIAG)
@@ -230,7 +232,11 @@ class Recorder(Node):
         if self.fatal:
             return
         if self.own_status and topic == "/diagnostics" and data in self.own_status:
-            del self.own_status[data]         # its own status: not written (no loop, no count)
+            left = self.own_status[data] - 1  # its own status: not written (no loop, no count)
+            if left:
+                self.own_status[data] = left
+            else:
+                del self.own_status[data]
             self.own_skipped += 1
             return
         now = self.get_clock().now().nanoseconds
@@ -320,7 +326,7 @@ class Recorder(Node):
         level, text, vals = self.status()
         data = serialize_message(dg.array(self.get_clock().now().to_msg(),
                                           dg.status("csad/recorder", level, text, vals)))
-        self.own_status[data] = None
+        self.own_status[data] = self.own_status.get(data, 0) + 1
         while len(self.own_status) > OWN_STATUS_KEPT:
             del self.own_status[next(iter(self.own_status))]
         self.pub_diag.publish(data)
