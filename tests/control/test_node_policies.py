@@ -116,3 +116,35 @@ def test_real_time_does_not_wait_for_the_attained_force(ros):
         assert node.core.attained_missing == 4
     finally:
         node.destroy_node()
+
+
+def test_with_the_attained_force_from_the_topic_it_is_ready_only_once_that_has_a_publisher(ros):
+    """``attained.source: topic``: the laws integrate the allocator's answer, so the start
+    barrier's announcement waits for control/tau_attained as for the estimate and the target;
+    with the applied force it does not."""
+    import rclpy
+    from geometry_msgs.msg import WrenchStamped
+    from nav_msgs.msg import Odometry
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from csad_common.qos import DATA
+    from csad_common.spin import make_executor
+    from rosutil import spin_until
+    topic = _node(law="l1", handling="mrs", **{"attained.source": "topic"})
+    applied = _node(law="l1", handling="mrs")
+    src = rclpy.create_node("sources")
+    ex = make_executor()
+    for n in (topic, applied, src):
+        ex.add_node(n)
+    try:
+        src.create_publisher(Odometry, "state/estimate", DATA)
+        src.create_publisher(MultiDOFJointTrajectory, "guidance/target", DATA)
+        assert spin_until(ex, lambda: applied.ready.ready, 10.0)
+        spin_until(ex, lambda: False, 0.5)
+        assert not topic.ready.ready
+        src.create_publisher(WrenchStamped, "control/tau_attained", DATA)
+        assert spin_until(ex, lambda: topic.ready.ready, 10.0)
+    finally:
+        for n in (topic, applied, src):
+            ex.remove_node(n)
+            n.destroy_node()

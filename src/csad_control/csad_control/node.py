@@ -139,7 +139,10 @@ class ControllerNode(Node):
                                                 self._on_target, qos_in, raw=True)
         self.sub_att = self.create_subscription(WrenchStamped, "control/tau_attained",
                                                 self._on_attained, qos_in, raw=True)
-        self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt])
+        # the attained force too when the laws integrate it: its first answers must not be lost
+        # to a link the allocator's writer has matched and this reader not yet
+        self.ready = ReadyAnnouncer(self, [self.sub_est, self.sub_tgt] + (
+            [self.sub_att] if self.params.config.attained.source == "topic" else []))
         self.estimates: OrderedDict[int, Estimate] = OrderedDict()
         self.targets: OrderedDict[int, Target] = OrderedDict()
         self.last_eta = self.last_nu = None
