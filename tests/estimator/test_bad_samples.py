@@ -379,3 +379,21 @@ def test_a_sample_that_says_nothing_of_the_timeline_leaves_the_provisional_pendi
     c = est.counters
     assert c.refused_stamp_jump == 1 and c.refused_old_stamp <= 1 + ref.counters.refused_old_stamp
     assert c.resumed_after_gap == 0 and c.clock_jumps_back == 0 and c.resets == 0
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_a_duplicate_while_a_future_stamp_is_provisional_is_counted_a_duplicate(kind):
+    """The last settled sample again, while a sample far ahead is taken provisionally: a
+    duplicate of the settled timeline (before: counted refused_old_stamp, judged against the
+    provisional stamp); not answered; the future stamp is then undone as before."""
+    est, pose = steady(kind)
+    for k in range(500):
+        est.step(k * 0.01, pose(k))
+    est.step(500 * 0.01 + 10.0, pose(500))            # far ahead: provisional
+    e = est.step(499 * 0.01, pose(499))               # the last settled stamp again
+    assert not e.answered and e.reason == "duplicate stamp"
+    for k in range(501, 600):
+        est.step(k * 0.01, pose(k))
+    c = est.counters
+    assert c.refused_duplicate_stamp == 1 and c.refused_old_stamp == 0
+    assert c.refused_stamp_jump == 1 and c.refused() == 2

@@ -350,6 +350,12 @@ class PoseEstimator(Estimator):
             c.refused_implausible += 1
             return self._refused_content(
                 t_s, f"position outside the basin (|x|, |y| > {cfg.max_position_m:g} m)")
+        if self._provisional is not None and \
+                t_s == self._provisional[0]["stamps"].t_last:
+            # a duplicate of the last settled sample while one far ahead is pending: judged
+            # against the settled timeline (the gate's last stamp is the provisional one)
+            c.refused_duplicate_stamp += 1
+            return self._refused(t_s, "duplicate stamp")
         verdict, reason = self.stamps.judge(t_s)
         if verdict == checks.CLOCK_BACK:
             self.reset()
