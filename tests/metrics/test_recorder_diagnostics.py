@@ -269,3 +269,38 @@ def test_two_identical_statuses_while_the_clock_stands_still_are_both_skipped(ro
         ex.remove_node(rec)
         rec.destroy_node()
     assert [m.topic for m in BagReader(bag).messages()] == []
+
+
+def test_its_own_status_reaches_the_view_it_serves_but_not_its_bag(ros, tmp_path):
+    """--live: an app watching /diagnostics sees csad/recorder beside the graph's statuses (its
+    health belongs in the diagnostics panel); the bag still holds none of it."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.parameter import Parameter
+    from rclpy.serialization import deserialize_message
+
+    from csad_common.bag import BagReader
+    from csad_common.spin import make_executor
+    from csad_metrics import live_core as core
+    from csad_metrics.record import Recorder
+    from rosutil import spin_until
+    tap = core.Tap(core.LiveConfig(send_hz=50.0))
+    bag = tmp_path / "bag"
+    rec = Recorder(bag, topics=["/diagnostics"], tap=tap, diag_period_s=None,
+                   parameter_overrides=[Parameter("use_sim_time", value=False)])
+    ex = make_executor()
+    ex.add_node(rec)
+    try:
+        assert spin_until(ex, lambda: "/diagnostics" in rec.subs and
+                          rec.subs["/diagnostics"].get_publisher_count() >= 1, timeout_s=20.0)
+        tap.follow({"/diagnostics"})              # an app subscribed the channel
+        rec.report()
+        assert spin_until(ex, lambda: rec.own_skipped == 1, timeout_s=20.0)
+        sent = [d for t, d in tap.take() if t == "/diagnostics"]
+        assert len(sent) == 1
+        msg = deserialize_message(sent[0], DiagnosticArray)
+        assert [s.name for s in msg.status] == ["csad/recorder"]
+        rec.close()
+    finally:
+        ex.remove_node(rec)
+        rec.destroy_node()
+    assert [m.topic for m in BagReader(bag).messages()] == []

@@ -38,7 +38,8 @@ messages served, live errors and tap errors. OK when nothing is wrong; WARN for 
 cannot record or any live/tap error (named in the message); ERROR for a fatal bag error
 (published once before the recorder stops). Its own status is not written to its bag (a
 message it published, byte for byte, is skipped and counted as ``own_status_skipped``): the
-bag's /diagnostics holds the graph's statuses only, as before. The status timer is main's
+bag's /diagnostics holds the graph's statuses only, as before; the live view it serves
+(``--live``) shows it with the others. The status timer is main's
 (``DIAG_PERIOD_S``); a ``Recorder`` built in-process reports only when given ``diag_period_s``
 (in one process its publisher shares the /diagnostics payload buffers with the other
 publishers there, whose CDR padding bytes then differ: tests/live/test_live_tap.py compares
@@ -238,6 +239,8 @@ class Recorder(Node):
             else:
                 del self.own_status[data]
             self.own_skipped += 1
+            if topic in self.tap_into:      # ... but an app watching /diagnostics sees it
+                self._tap_call(self.tap.offer, topic, data)
             return
         now = self.get_clock().now().nanoseconds
         if self.sim and not self._time_source_ticked:
