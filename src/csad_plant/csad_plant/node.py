@@ -534,9 +534,13 @@ class PlantNode(Node):
             return not self._unrecorded()
         if state == ls.READY:
             # the recorded topics again: a node that came up after the recorded state passed
-            # brings topics of its own
-            return not self.ready.missing(expected) and links_matched(self) and (
-                not self._recorder_on_graph() or not self._unrecorded())
+            # brings topics of its own; and a recorder discovered only after the recorder
+            # state had decided there was none (a CI run started 0.06 s after it came up: the
+            # bag's first 7 s logged at clock 0) is waited for here, its topics list too
+            if self.count_publishers("/recorder/progress") > 0 and \
+                    (self.recorder_topics is None or self._unrecorded()):
+                return False
+            return not self.ready.missing(expected) and links_matched(self)
         return False
 
     def wait_for_graph(self, ex):
